@@ -1,0 +1,30 @@
+# `make test` and `make demo` work on a fresh machine with only Python 3.11+ and make.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: test demo urdf install clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+demo: $(STAMP)
+	$(BIN)/handdyn verify --out out/verification --force
+
+# Regenerate urdf/right_hand.urdf from the parameter table handdyn/data/right_hand.toml.
+urdf: $(STAMP)
+	$(BIN)/python -m handdyn.urdf_builder urdf/right_hand.urdf
+
+clean:
+	rm -rf $(VENV) out test-artifacts

@@ -1,0 +1,24 @@
+"""handdyn's error types. The command line prints their message on one line and exits with 2."""
+
+from __future__ import annotations
+
+
+class HanddynError(Exception):
+    """Base class of every error handdyn raises on purpose."""
+
+
+class InputError(HanddynError):
+    """Bad input: a file, a field or a value is not what was expected.
+
+    The message names the file (when there is one), the field and what was expected.
+    """
+
+    def __init__(self, message: str, *, path: str | None = None, field: str | None = None):
+        parts = [p for p in (str(path) if path else None, f"field '{field}'" if field else None) if p]
+        super().__init__(": ".join(parts + [message]))
+        self.path = path
+        self.field = field
+
+
+class SimulationError(HanddynError):
+    """A simulation produced non-finite values or diverged."""

@@ -1,0 +1,139 @@
+"""The hand model: the URDF loaded in Pinocchio, with joint names, digits and postures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from handdyn.errors import InputError
+from handdyn.parameters import DIGIT_JOINTS, JOINT_NAMES, HandParameters, load_parameters
+
+URDF_NAME = "right_hand.urdf"
+STANDARD_GRAVITY = 9.81  # [m/s^2], the paper's g
+
+
+def default_urdf_path() -> Path:
+    """The packaged right-hand URDF: inside an installed wheel, or ``urdf/`` of a checkout."""
+    packaged = resources.files("handdyn").joinpath("urdf", URDF_NAME)
+    if packaged.is_file():
+        return Path(str(packaged))
+    checkout = Path(__file__).resolve().parent.parent / "urdf" / URDF_NAME
+    if checkout.is_file():
+        return checkout
+    raise FileNotFoundError(f"{URDF_NAME} is neither in the installed package nor in a checkout")
+
+
+@dataclass
+class Hand:
+    """A hand model.
+
+    Attributes:
+        model: Pinocchio model (fixed base; its ``gravity`` is Earth's, -9.81 m/s^2 along the
+            base z axis; handdyn's dynamics functions choose gravity per call, off by default).
+        visual_model: Pinocchio geometry model of the URDF's visual elements.
+        urdf_path: The URDF file the model was built from.
+        joint_names: Names of the configuration vector entries, in order.
+        digits: Digit name to its joint names, proximal to distal (for the packaged hand).
+        postures: Posture name to joint angles in [rad] (``initial``, ``lateral_pinch``).
+    """
+
+    model: pin.Model
+    visual_model: pin.GeometryModel
+    urdf_path: Path
+    joint_names: tuple[str, ...]
+    digits: dict[str, tuple[str, ...]]
+    postures: dict[str, np.ndarray]
+    parameters: HandParameters | None = None
+    _gravity_models: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    def posture(self, name: str) -> np.ndarray:
+        """Joint angles of a named posture, in [rad] (a copy)."""
+        if name not in self.postures:
+            raise InputError(f"unknown posture '{name}': expected one of {', '.join(self.postures)}")
+        return self.postures[name].copy()
+
+    def joint_index(self, name: str) -> int:
+        """Index of joint ``name`` in the configuration vector."""
+        try:
+            return self.joint_names.index(name)
+        except ValueError:
+            raise InputError(
+                f"unknown joint '{name}': expected one of {', '.join(self.joint_names)}"
+            ) from None
+
+    def model_with_gravity(self, gravity: bool | float = False) -> pin.Model:
+        """A copy of the model with gravity switched on (True, or a magnitude in [m/s^2]) or off.
+
+        Gravity points along -z of the base frame: for the packaged hand, a hand lying palm up.
+        """
+        magnitude = STANDARD_GRAVITY if gravity is True else float(gravity or 0.0)
+        if magnitude not in self._gravity_models:
+            model = self.model.copy()
+            model.gravity = pin.Motion(np.array([0.0, 0.0, -magnitude]), np.zeros(3))
+            self._gravity_models[magnitude] = model
+        return self._gravity_models[magnitude]
+
+    @property
+    def limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint limits in [rad]."""
+        return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of all bodies in [kg]."""
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+
+def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, pin.GeometryModel]:
+    """Build the Pinocchio model and visual geometry of any fixed-base URDF."""
+    path = Path(urdf)
+    if not path.is_file():
+        raise InputError(f"{path}: no such URDF file")
+    try:
+        model, _, visual = pin.buildModelsFromUrdf(str(path), str(path.parent))
+    except (RuntimeError, ValueError) as error:
+        raise InputError(f"{path}: not a URDF Pinocchio can load ({error})") from None
+    return model, visual
+
+
+def load_hand(urdf: str | Path | None = None) -> Hand:
+    """Load a hand model.
+
+    Args:
+        urdf: A URDF file; the packaged ``right_hand.urdf`` when None. Any URDF with
+            single-DOF joints loads (e.g. a scaled subject model); digits and postures are
+            those of the packaged hand when its joint names match, and empty otherwise.
+
+    Returns:
+        A :class:`Hand`; ``hand.model`` is the Pinocchio model (built with
+        ``pinocchio.buildModelsFromUrdf``).
+    """
+    path = default_urdf_path() if urdf is None else Path(urdf)
+    model, visual = load_urdf_model(path)
+    if model.nq != model.nv:
+        raise InputError(f"{path}: expected single-DOF joints (nq == nv), got nq={model.nq}, nv={model.nv}")
+    names = tuple(model.names[1:])
+    if names == JOINT_NAMES:
+        parameters = load_parameters()
+        digits = dict(DIGIT_JOINTS)
+        postures = dict(parameters.postures)
+    else:
+        parameters, digits = None, {}
+        postures = {"initial": np.zeros(model.nq)}
+    return Hand(
+        model=model,
+        visual_model=visual,
+        urdf_path=path,
+        joint_names=names,
+        digits=digits,
+        postures=postures,
+        parameters=parameters,
+    )

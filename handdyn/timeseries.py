@@ -1,0 +1,172 @@
+"""Time series with their channel names and unit, and the time-series CSV format (design §3).
+
+The CSV format: a header row whose first column is ``time`` (in [s]) and whose other columns are
+channel names (joint names); one row per sample; comma-separated; no index column. Angles are in
+[rad], torques in [N m].
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from handdyn.errors import InputError
+from handdyn.files import atomic_output
+
+CSV_FLOAT_FORMAT = "{:.12g}"
+
+
+@dataclass(frozen=True)
+class TimeSeries:
+    """Samples of named channels over time.
+
+    Attributes:
+        time: Sample times in [s], shape (N,), strictly increasing.
+        values: Samples, shape (N, len(names)).
+        names: Channel names (joint names for angles and torques).
+        unit: Unit of every channel, e.g. ``"rad"``, ``"rad/s"``, ``"N m"``.
+    """
+
+    time: np.ndarray
+    values: np.ndarray
+    names: tuple[str, ...]
+    unit: str
+
+    def __post_init__(self):
+        time = np.asarray(self.time, dtype=float)
+        values = np.asarray(self.values, dtype=float)
+        if values.ndim == 1:
+            values = values[:, None]
+        if time.ndim != 1 or values.shape != (time.size, len(self.names)):
+            raise ValueError(
+                f"time {time.shape} and values {values.shape} do not fit {len(self.names)} channels"
+            )
+        object.__setattr__(self, "time", time)
+        object.__setattr__(self, "values", values)
+        object.__setattr__(self, "names", tuple(self.names))
+
+    def __len__(self) -> int:
+        return self.time.size
+
+    def __array__(self, dtype=None, copy=None):
+        return self.values if dtype is None else self.values.astype(dtype)
+
+    def column(self, name: str) -> np.ndarray:
+        """The samples of one channel."""
+        if name not in self.names:
+            raise InputError(f"no channel '{name}': expected one of {', '.join(self.names)}")
+        return self.values[:, self.names.index(name)]
+
+    def select(self, names: Iterable[str], fill: float = 0.0) -> np.ndarray:
+        """The samples of ``names`` in that order, shape (N, len(names)); absent channels = fill."""
+        out = np.full((len(self), len(tuple(names))), fill)
+        for k, name in enumerate(names):
+            if name in self.names:
+                out[:, k] = self.values[:, self.names.index(name)]
+        return out
+
+    def write_csv(self, path: str | Path) -> None:
+        """Write the design §3 CSV atomically (the file is complete or absent)."""
+        with atomic_output(path) as handle:
+            writer = csv.writer(handle, lineterminator="\n")
+            writer.writerow(("time",) + self.names)
+            for t, row in zip(self.time, self.values):
+                writer.writerow([CSV_FLOAT_FORMAT.format(t)] + [CSV_FLOAT_FORMAT.format(v) for v in row])
+
+
+def read_csv(
+    path: str | Path,
+    unit: str,
+    allowed_names: Iterable[str] | None = None,
+    min_samples: int = 2,
+) -> TimeSeries:
+    """Read a time-series CSV, checking everything a later step relies on.
+
+    Args:
+        path: The CSV file.
+        unit: The unit the file's channels are in (the format does not store it).
+        allowed_names: Accepted channel names (e.g. the model's joints); any name when None.
+        min_samples: Fewest rows accepted.
+
+    Raises:
+        InputError: naming the file, the column or line, and what was expected.
+    """
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise InputError("no such file", path=where)
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as handle:
+            rows = list(csv.reader(handle))
+    except UnicodeDecodeError:
+        raise InputError("not a text CSV file (undecodable bytes)", path=where) from None
+    except csv.Error as error:
+        raise InputError(f"not a valid CSV file ({error})", path=where) from None
+    rows = [r for r in rows if any(cell.strip() for cell in r)]
+    if not rows:
+        raise InputError("empty file, expected a header row 'time,<joint>,...'", path=where)
+    header = [cell.strip() for cell in rows[0]]
+    if header[0] != "time":
+        raise InputError(f"first column is '{header[0]}', expected 'time'", path=where)
+    names = header[1:]
+    if not names:
+        raise InputError("no data columns after 'time'", path=where)
+    allowed = None if allowed_names is None else tuple(allowed_names)
+    seen = set()
+    for name in names:
+        if allowed is not None and name not in allowed:
+            raise InputError(
+                f"unknown column '{name}': expected joint names ({', '.join(allowed)})", path=where
+            )
+        if name in seen:
+            raise InputError(f"column '{name}' appears twice", path=where)
+        seen.add(name)
+    data = np.empty((len(rows) - 1, len(header)))
+    for i, row in enumerate(rows[1:]):
+        line = i + 2
+        if len(row) != len(header):
+            raise InputError(
+                f"line {line} has {len(row)} cells, expected {len(header)}", path=where
+            )
+        for j, cell in enumerate(row):
+            try:
+                value = float(cell)
+            except ValueError:
+                raise InputError(
+                    f"line {line}: '{cell.strip()}' is not a number", path=where, field=header[j]
+                ) from None
+            if not math.isfinite(value):
+                raise InputError(
+                    f"line {line}: {cell.strip()} is not a finite number", path=where, field=header[j]
+                )
+            data[i, j] = value
+    if data.shape[0] < min_samples:
+        raise InputError(
+            f"{data.shape[0]} samples, expected at least {min_samples}", path=where
+        )
+    check_time(data[:, 0], where)
+    return TimeSeries(data[:, 0], data[:, 1:], tuple(names), unit)
+
+
+def check_time(time: np.ndarray, where: str | None = None) -> None:
+    """Raise InputError unless ``time`` is finite and strictly increasing (names the line)."""
+    time = np.asarray(time, dtype=float)
+    bad = np.flatnonzero(~np.isfinite(time))
+    if bad.size:
+        raise InputError(f"line {bad[0] + 2}: time is not finite", path=where, field="time")
+    step = np.diff(time)
+    bad = np.flatnonzero(step <= 0)
+    if bad.size:
+        k = bad[0] + 1
+        kind = "repeats" if step[bad[0]] == 0 else "goes back"
+        raise InputError(
+            f"line {k + 2}: time {kind} ({time[k - 1]:g} s then {time[k]:g} s), "
+            "expected strictly increasing",
+            path=where,
+            field="time",
+        )

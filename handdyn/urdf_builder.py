@@ -1,0 +1,292 @@
+"""Generate ``urdf/right_hand.urdf`` from the parameter table.
+
+Geometry rules (urdf/README.md gives the reasons):
+
+* Joint centres (TMC, finger MCPs) and the long axis of each digit come from the MotionView
+  model; the segments are laid along that axis with the Table 1 lengths, so PIP, DIP, thumb MCP
+  and IP centres follow from Table 1 (they agree with MotionView's to 0.06 mm).
+* All three joints of a digit share one axis, perpendicular to the digit's long axis: each digit
+  is a planar 3R chain, as in the paper's Fig. 3. For the fingers that axis is MotionView's (the
+  global Z made perpendicular to the finger); for the thumb it is the TMC crosspin made
+  perpendicular to the thumb.
+* Each segment is a solid cylinder of the Table 1 diameter and length with its mass at Dcm.
+
+Run ``python -m handdyn.urdf_builder OUT.urdf`` (or ``make urdf``) after editing the table.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from handdyn.parameters import (
+    DIGIT_JOINTS,
+    DIGIT_SEGMENTS,
+    DIGITS,
+    FINGERS,
+    METACARPALS,
+    HandParameters,
+    Segment,
+    load_parameters,
+)
+
+MATERIALS = {
+    "bone": (0.93, 0.89, 0.80, 1.0),
+    "skin": (0.87, 0.67, 0.55, 1.0),
+    "joint": (0.55, 0.30, 0.25, 1.0),
+    "palm": (0.87, 0.67, 0.55, 0.55),
+}
+PALM_THICKNESS = 0.018  # [m] visual only
+PALM_MARGIN = 0.012  # [m] visual only: palm width beyond the index and small MCP centres
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _perpendicular(reference: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The unit vector closest to ``reference`` that is perpendicular to the unit ``axis``."""
+    return _unit(reference - reference.dot(axis) * axis)
+
+
+def _frame(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Rotation matrix whose columns are x, z cross x, z (x and z orthonormal)."""
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A frame in the base (palm) frame: origin in [m], rotation matrix (columns = axes)."""
+
+    origin: np.ndarray
+    rotation: np.ndarray
+
+    def relative_to(self, parent: "Pose") -> "Pose":
+        return Pose(
+            parent.rotation.T @ (self.origin - parent.origin), parent.rotation.T @ self.rotation
+        )
+
+
+@dataclass(frozen=True)
+class DigitGeometry:
+    """Where a digit sits at q = 0, in the base frame.
+
+    Attributes:
+        first_joint: Frame of the first joint (TMC or MCP): x along the digit, z the joint axis.
+        metacarpal: Frame at the base of the fixed metacarpal (fingers only), x along it.
+    """
+
+    first_joint: Pose
+    metacarpal: Pose | None
+
+
+def motionview_to_base(params: HandParameters):
+    """Return (point_map, vector_map) from MotionView [mm] to the base frame [m]."""
+    pts = params.motionview_points
+    origin = 0.5 * (pts["wrist_radial"] + pts["wrist_ulnar"])
+    axes = params.frame_axes
+
+    def point(p: np.ndarray) -> np.ndarray:
+        return axes @ (p - origin) * 1e-3
+
+    def vector(v: np.ndarray) -> np.ndarray:
+        return axes @ v
+
+    return point, vector
+
+
+def digit_geometry(params: HandParameters) -> dict[str, DigitGeometry]:
+    """The q = 0 placement of every digit, derived from the MotionView points."""
+    pts = params.motionview_points
+    point, vector = motionview_to_base(params)
+    geometry = {}
+
+    tmc = point(pts["thumb_tmc"])
+    thumb_dir = _unit(point(pts["thumb_ip"]) - tmc)
+    crosspin = _unit(vector(pts["crosspin_to"] - pts["crosspin_from"]))
+    thumb_axis = _perpendicular(crosspin, thumb_dir)
+    geometry["thumb"] = DigitGeometry(Pose(tmc, _frame(thumb_dir, thumb_axis)), None)
+
+    reference = vector(pts["finger_axis_reference"])
+    for finger in FINGERS:
+        mcp = point(pts[f"{finger}_mcp"])
+        finger_dir = _unit(point(pts[f"{finger}_dip"]) - mcp)
+        axis = _perpendicular(reference, finger_dir)
+        metacarpal_dir = _unit(mcp - point(pts[f"{finger}_metacarpal_cg"]))
+        length = params.segments[METACARPALS[finger]].length
+        metacarpal = Pose(
+            mcp - length * metacarpal_dir,
+            _frame(metacarpal_dir, _perpendicular(axis, metacarpal_dir)),
+        )
+        geometry[finger] = DigitGeometry(Pose(mcp, _frame(finger_dir, axis)), metacarpal)
+    return geometry
+
+
+def _num(value: float) -> str:
+    text = f"{value:.10g}"
+    return "0" if text in ("-0", "0") else text
+
+
+def _vec(values) -> str:
+    return " ".join(_num(v) for v in values)
+
+
+def _origin(pose: Pose) -> str:
+    rpy = Rotation.from_matrix(pose.rotation).as_euler("xyz")
+    rpy = np.where(np.abs(rpy) < 1e-13, 0.0, rpy)
+    return f'<origin xyz="{_vec(pose.origin)}" rpy="{_vec(rpy)}"/>'
+
+
+def _cylinder_link(segment: Segment, material: str, joint_sphere: bool) -> str:
+    """A segment along its link's x axis, from the joint at x = 0 to x = D."""
+    s = segment
+    lines = [
+        f'  <link name="{s.name}">',
+        "    <inertial>",
+        f'      <origin xyz="{_num(s.com)} 0 0" rpy="0 0 0"/>',
+        f'      <mass value="{_num(s.mass)}"/>',
+        f'      <inertia ixx="{_num(s.axial_inertia)}" ixy="0" ixz="0" '
+        f'iyy="{_num(s.transverse_inertia)}" iyz="0" izz="{_num(s.transverse_inertia)}"/>',
+        "    </inertial>",
+        "    <visual>",
+        f'      <origin xyz="{_num(s.length / 2)} 0 0" rpy="0 {_num(np.pi / 2)} 0"/>',
+        f'      <geometry><cylinder radius="{_num(s.radius)}" length="{_num(s.length)}"/></geometry>',
+        f'      <material name="{material}"/>',
+        "    </visual>",
+    ]
+    if joint_sphere:
+        lines += [
+            "    <visual>",
+            '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+            f'      <geometry><sphere radius="{_num(0.5 * s.radius)}"/></geometry>',
+            '      <material name="joint"/>',
+            "    </visual>",
+        ]
+    lines.append("  </link>")
+    return "\n".join(lines)
+
+
+def _joint(name: str, kind: str, parent: str, child: str, pose: Pose, limits=None, params=None) -> str:
+    lines = [
+        f'  <joint name="{name}" type="{kind}">',
+        f'    <parent link="{parent}"/>',
+        f'    <child link="{child}"/>',
+        f"    {_origin(pose)}",
+    ]
+    if kind == "revolute":
+        lower, upper = limits
+        lines += [
+            '    <axis xyz="0 0 1"/>',
+            f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" '
+            f'effort="{_num(params.effort)}" velocity="{_num(params.velocity)}"/>',
+        ]
+    lines.append("  </joint>")
+    return "\n".join(lines)
+
+
+def _palm_link(params: HandParameters, geometry: dict[str, DigitGeometry]) -> str:
+    mcps = np.array([geometry[f].first_joint.origin for f in FINGERS])
+    lateral = [mcps[:, 1].min() - PALM_MARGIN, mcps[:, 1].max() + PALM_MARGIN]
+    length = mcps[:, 0].mean()
+    centre = [0.5 * length, 0.5 * sum(lateral), mcps[:, 2].mean()]
+    size = [length, lateral[1] - lateral[0], PALM_THICKNESS]
+    return "\n".join(
+        [
+            '  <link name="palm">',
+            "    <visual>",
+            f'      <origin xyz="{_vec(centre)}" rpy="0 0 0"/>',
+            f'      <geometry><box size="{_vec(size)}"/></geometry>',
+            '      <material name="palm"/>',
+            "    </visual>",
+            "  </link>",
+        ]
+    )
+
+
+def _trapezium_link(params: HandParameters) -> str:
+    """The trapezium, the TMC joint's fixed partner (no mass: it is not in Table 1)."""
+    point, _ = motionview_to_base(params)
+    centre = point(params.motionview_points["crosspin_to"])
+    radius = 0.5 * params.segments["thumb_metacarpal"].radius
+    return "\n".join(
+        [
+            '  <link name="trapezium">',
+            "    <visual>",
+            f'      <origin xyz="{_vec(centre)}" rpy="0 0 0"/>',
+            f'      <geometry><sphere radius="{_num(radius)}"/></geometry>',
+            '      <material name="bone"/>',
+            "    </visual>",
+            "  </link>",
+        ]
+    )
+
+
+def _tip(segment: Segment, name: str) -> list[str]:
+    pose = Pose(np.array([segment.length, 0.0, 0.0]), np.eye(3))
+    return [f'  <link name="{name}"/>', _joint(f"{name}_fixed", "fixed", segment.name, name, pose)]
+
+
+def build_urdf(params: HandParameters | None = None) -> str:
+    """The URDF text of the hand described by ``params`` (the packaged table by default)."""
+    params = params or load_parameters()
+    geometry = digit_geometry(params)
+    base = Pose(np.zeros(3), np.eye(3))
+    parts = [
+        '<?xml version="1.0"?>',
+        "<!-- Generated by handdyn.urdf_builder from handdyn/data/right_hand.toml: edit the table,",
+        "     then run `make urdf`. SI units. Sources of every number: urdf/README.md. -->",
+        '<robot name="right_hand">',
+    ]
+    parts += [
+        f'  <material name="{name}"><color rgba="{_vec(rgba)}"/></material>'
+        for name, rgba in MATERIALS.items()
+    ]
+    parts.append(_palm_link(params, geometry))
+    for digit in DIGITS:
+        segments = [params.segments[name] for name in DIGIT_SEGMENTS[digit]]
+        joints = DIGIT_JOINTS[digit]
+        placement = geometry[digit]
+        if placement.metacarpal is None:
+            # urdfdom orders a link's children by joint name and Pinocchio numbers joints in that
+            # order: "carpus_trapezium" sorts before "index_cmc", so the thumb comes first.
+            parts.append(_trapezium_link(params))
+            parts.append(_joint("carpus_trapezium", "fixed", "palm", "trapezium", base))
+            parent, parent_pose = "trapezium", base
+        else:
+            metacarpal = params.segments[METACARPALS[digit]]
+            parts.append(_cylinder_link(metacarpal, "bone", joint_sphere=False))
+            parts.append(
+                _joint(f"{digit}_cmc", "fixed", "palm", metacarpal.name, placement.metacarpal)
+            )
+            parent, parent_pose = metacarpal.name, placement.metacarpal
+        for k, (joint, segment) in enumerate(zip(joints, segments)):
+            if k == 0:
+                pose = placement.first_joint.relative_to(parent_pose)
+            else:
+                pose = Pose(np.array([segments[k - 1].length, 0.0, 0.0]), np.eye(3))
+            parts.append(_cylinder_link(segment, "skin", joint_sphere=True))
+            parts.append(
+                _joint(joint, "revolute", parent, segment.name, pose, params.limits[joint], params)
+            )
+            parent = segment.name
+        parts += _tip(segments[-1], f"{digit}_tip")
+    parts.append("</robot>")
+    return "\n".join(parts) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m handdyn.urdf_builder OUT.urdf", file=sys.stderr)
+        return 2
+    Path(argv[0]).write_text(build_urdf())
+    print(f"wrote {argv[0]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -56,22 +56,29 @@ def _check_samples(time: np.ndarray, values: np.ndarray, what: str, min_samples:
 
 
 def min_samples_for(scheme: str) -> int:
-    return SPLINE_DEGREE + 1 if scheme == "spline" else 3
+    return SPLINE_DEGREE + 1 if scheme == "spline" else 4
 
 
 def joint_derivatives(time: np.ndarray, q: np.ndarray, scheme: str = "spline"):
     """Velocities [rad/s] and accelerations [rad/s^2] of sampled joint angles q (N, nv).
 
     ``spline``: derivatives of the quintic not-a-knot spline interpolating the samples.
-    ``central``: second-order central differences (one-sided second-order at the ends), valid on
-    non-uniform grids (``numpy.gradient``).
+    ``central``: second-order central differences on the (possibly non-uniform) grid: velocities
+    by ``numpy.gradient`` (one-sided second order at the ends), accelerations by the three-point
+    second difference, extrapolated linearly to the first and last samples.
     """
     if scheme == "spline":
         spline = make_interp_spline(time, q, k=SPLINE_DEGREE, axis=0)
         return spline.derivative(1)(time), spline.derivative(2)(time)
     if scheme == "central":
         v = np.gradient(q, time, axis=0, edge_order=2)
-        return v, np.gradient(v, time, axis=0, edge_order=2)
+        h = np.diff(time)[:, None]
+        slope = np.diff(q, axis=0) / h
+        a = np.empty_like(q)
+        a[1:-1] = 2.0 * np.diff(slope, axis=0) / (h[1:] + h[:-1])
+        a[0] = a[1] + (a[1] - a[2]) * h[0] / h[1]
+        a[-1] = a[-2] + (a[-2] - a[-3]) * h[-1] / h[-2]
+        return v, a
     raise InputError(f"unknown derivative scheme '{scheme}': expected one of {DERIVATIVE_SCHEMES}")
 
 

@@ -97,8 +97,10 @@ def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, pin.GeometryModel]:
     path = Path(urdf)
     if not path.is_file():
         raise InputError(f"{path}: no such URDF file")
+    # package:// mesh URIs resolve against every folder above the URDF (ROS package layout).
+    package_dirs = [str(p) for p in path.resolve().parents]
     try:
-        model, _, visual = pin.buildModelsFromUrdf(str(path), str(path.parent))
+        model, _, visual = pin.buildModelsFromUrdf(str(path), package_dirs)
     except (RuntimeError, ValueError) as error:
         raise InputError(f"{path}: not a URDF Pinocchio can load ({error})") from None
     return model, visual

@@ -1,0 +1,60 @@
+"""Figures for reports (matplotlib, no display needed). Angles in degrees and torques in N mm:
+the paper's units, since these figures are compared with it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from handdyn.files import atomic_output
+from handdyn.timeseries import TimeSeries
+
+JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+
+
+def _digit_axes(digits: dict[str, tuple[str, ...]], title: str) -> tuple[Figure, list]:
+    fig = Figure(figsize=(11, 2.2 + 2.0 * ((len(digits) + 1) // 2)), layout="constrained")
+    rows = (len(digits) + 1) // 2
+    axes = [fig.add_subplot(rows, 2, k + 1) for k in range(len(digits))]
+    fig.suptitle(title)
+    return fig, axes
+
+
+def plot_expected_vs_obtained(
+    expected: TimeSeries, obtained: TimeSeries, digits: dict[str, tuple[str, ...]], title: str
+) -> Figure:
+    """One panel per digit: expected (solid) and obtained (dashed) joint angles in degrees."""
+    fig, axes = _digit_axes(digits, title)
+    for ax, (digit, joints) in zip(axes, digits.items()):
+        for joint, colour in zip(joints, JOINT_COLOURS):
+            ax.plot(expected.time, np.degrees(expected.column(joint)), color=colour, label=f"{joint} expected")
+            ax.plot(obtained.time, np.degrees(obtained.column(joint)), color=colour, linestyle="--",
+                    label=f"{joint} obtained")
+        ax.set_title(digit)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("angle [deg]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title: str) -> Figure:
+    """One panel per digit: joint torques in N mm."""
+    fig, axes = _digit_axes(digits, title)
+    for ax, (digit, joints) in zip(axes, digits.items()):
+        for joint, colour in zip(joints, JOINT_COLOURS):
+            ax.plot(torques.time, 1e3 * torques.column(joint), color=colour, label=joint)
+        ax.set_title(digit)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("torque [N mm]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    return fig
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = 110) -> None:
+    """Save a PNG atomically."""
+    with atomic_output(path, "wb") as handle:
+        fig.savefig(handle, format="png", dpi=dpi)

@@ -1,0 +1,40 @@
+"""Signal generation and smoothing used by the paper's pipelines."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import make_smoothing_spline
+
+
+def sigmoid(time: np.ndarray, amplitude: float, steepness: float, shift: float) -> np.ndarray:
+    """The paper's eq. 9: amplitude / (1 + exp(-steepness (time - shift)))."""
+    return amplitude / (1.0 + np.exp(-steepness * (np.asarray(time, dtype=float) - shift)))
+
+
+class SmoothingSpline:
+    """MATLAB's ``fit(x, y, 'smoothingspline', 'SmoothingParam', p[, 'Normalize', 'on'])``.
+
+    MATLAB minimises p * sum (y - s)^2 + (1 - p) * integral (s'')^2; dividing by p gives SciPy's
+    ``make_smoothing_spline`` with lam = (1 - p) / p. With ``normalize`` the abscissa is first
+    centred and scaled to unit standard deviation, as MATLAB's 'Normalize', 'on' does.
+    Several columns (axis 0 = samples) are smoothed independently.
+    """
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, p: float, normalize: bool = False):
+        if not 0.0 < p <= 1.0:
+            raise ValueError(f"smoothing parameter p must be in (0, 1], got {p}")
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        self.centre = float(x.mean()) if normalize else 0.0
+        self.scale = float(x.std(ddof=1)) if normalize else 1.0
+        u = (x - self.centre) / self.scale
+        lam = (1.0 - p) / p
+        columns = y.reshape(y.shape[0], -1)
+        self._splines = [make_smoothing_spline(u, columns[:, k], lam=lam) for k in range(columns.shape[1])]
+        self._shape = y.shape[1:]
+
+    def __call__(self, x: np.ndarray, nu: int = 0) -> np.ndarray:
+        """The spline (nu = 0) or its nu-th derivative with respect to x, at x."""
+        u = (np.asarray(x, dtype=float) - self.centre) / self.scale
+        values = np.stack([s(u, nu) for s in self._splines], axis=-1) / self.scale**nu
+        return values.reshape(np.shape(x) + self._shape)

@@ -1,0 +1,211 @@
+"""The ``handdyn`` command line (design §3). Exit 0 on success, 2 on bad input (one line, no
+traceback)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from handdyn.dynamics import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, min_samples_for
+from handdyn.errors import HanddynError, InputError
+
+EXIT_BAD_INPUT = 2
+
+
+def _initial_state(hand, text: str | None, what: str) -> np.ndarray | None:
+    """--q0/--v0: a posture name, 15 comma-separated numbers, or joint=value pairs."""
+    if text is None:
+        return None
+    if text in hand.postures and what == "--q0":
+        return hand.posture(text)
+    values = np.zeros(hand.nq)
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    try:
+        if all("=" in s for s in items):
+            for item in items:
+                name, value = item.split("=", 1)
+                values[hand.joint_index(name.strip())] = float(value)
+        elif len(items) == hand.nq:
+            values[:] = [float(s) for s in items]
+        else:
+            raise ValueError
+    except ValueError:
+        postures = f"a posture ({', '.join(hand.postures)}), " if what == "--q0" else ""
+        raise InputError(
+            f"{what} '{text}': expected {postures}{hand.nq} comma-separated numbers or joint=value pairs"
+        ) from None
+    return values
+
+
+def _load_hand(args):
+    from handdyn.hand import load_hand
+
+    return load_hand(args.urdf)
+
+
+def cmd_verify(args) -> int:
+    from pipelines.verification import verify
+
+    hand = _load_hand(args)
+    result, files = verify(hand, args.out, overwrite=args.force, config_path=args.config)
+    worst = max(result.metrics, key=lambda m: m.endpoint_difference_percent)
+    print(
+        f"verification: {len(result.metrics)} joints, end-point difference max "
+        f"{worst.endpoint_difference_percent:.2e} % ({worst.joint}), r min "
+        f"{min(m.r for m in result.metrics):.6f} (paper: max 7.21 %, r >= 0.9976)"
+    )
+    print(f"wrote {len(files)} files to {args.out}/ (open {Path(args.out) / 'report.html'})")
+    return 0
+
+
+def cmd_torques(args) -> int:
+    from handdyn.dynamics import inverse_dynamics
+    from handdyn.files import check_writable
+    from handdyn.timeseries import read_csv
+
+    out = check_writable(args.out, args.force)
+    hand = _load_hand(args)
+    kinematics = read_csv(args.kinematics, "rad", hand.joint_names, min_samples_for(args.derivatives))
+    torques = inverse_dynamics(
+        hand, kinematics.time, kinematics, gravity=args.gravity, derivatives=args.derivatives
+    )
+    torques.write_csv(out)
+    print(f"wrote {out}: {len(torques)} samples x {len(torques.names)} joint torques [N m]")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from handdyn.dynamics import simulate
+    from handdyn.files import check_writable
+    from handdyn.timeseries import read_csv
+
+    out = check_writable(args.out, args.force)
+    hand = _load_hand(args)
+    torques = read_csv(args.torques, "N m", hand.joint_names, 2)
+    result = simulate(
+        hand, torques.time, torques, _initial_state(hand, args.q0, "--q0"),
+        _initial_state(hand, args.v0, "--v0"), gravity=args.gravity, integrator=args.integrator,
+        interpolation=args.interpolation, substeps=args.substeps,
+    )
+    result.q.write_csv(out)
+    print(
+        f"wrote {out}: {len(result.q)} samples, {result.integrator} integrator, "
+        f"{result.evaluations} dynamics evaluations"
+    )
+    return 0
+
+
+def _info_rows(hand):
+    model = hand.model
+    rows = []
+    for joint_id in range(1, model.njoints):
+        inertia = model.inertias[joint_id]
+        i_diag = np.diag(inertia.inertia)
+        rows.append({
+            "joint": model.names[joint_id],
+            "segment": _child_body(model, joint_id),
+            "lower_deg": float(np.degrees(model.lowerPositionLimit[model.joints[joint_id].idx_q])),
+            "upper_deg": float(np.degrees(model.upperPositionLimit[model.joints[joint_id].idx_q])),
+            "mass_kg": float(inertia.mass),
+            "com_m": [float(c) for c in inertia.lever],
+            "inertia_kg_m2": [float(c) for c in i_diag],
+        })
+    return rows
+
+
+def _child_body(model, joint_id: int) -> str:
+    """Name of the first body frame attached to a joint (its moving segment)."""
+    import pinocchio as pin
+
+    for frame in model.frames:
+        if frame.parentJoint == joint_id and frame.type == pin.FrameType.BODY:
+            return frame.name
+    return ""
+
+
+def cmd_info(args) -> int:
+    hand = _load_hand(args)
+    rows = _info_rows(hand)
+    if args.json:
+        print(json.dumps({
+            "urdf": str(hand.urdf_path), "nq": hand.nq, "total_mass_kg": hand.total_mass,
+            "joints": rows,
+        }, indent=2))
+        return 0
+    print(f"model: {hand.urdf_path}")
+    print(f"{hand.nq} joints, total moving + fixed mass {hand.total_mass * 1e3:.1f} g; gravity off by default")
+    header = f"{'joint':<12} {'segment':<18} {'limits [deg]':>15} {'mass [g]':>9} {'CoM x,y,z [mm]':>22} {'Ixx,Iyy,Izz [kg mm^2]':>26}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        limits = f"{r['lower_deg']:.0f} .. {r['upper_deg']:.0f}"
+        com = ",".join(f"{1e3 * c:.1f}" for c in r["com_m"])
+        inertia = ",".join(f"{1e6 * c:.3f}" for c in r["inertia_kg_m2"])
+        print(f"{r['joint']:<12} {r['segment']:<18} {limits:>15} {1e3 * r['mass_kg']:>9.1f} {com:>22} {inertia:>26}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="handdyn",
+        description="Biomechanics of the hand on Pinocchio: torques from joint angles, simulation "
+        "from torques, and the lateral-pinch verification. SI units in files (s, rad, N m).",
+    )
+    parser.add_argument("--urdf", help="hand model URDF (default: the packaged right_hand.urdf)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("verify", help="the paper's verification: sigmoid kinematics -> RNEA -> ABA -> Table 2")
+    p.add_argument("--out", default="verification", help="output folder (default: ./verification)")
+    p.add_argument("--config", help="verification parameters TOML (default: the paper's)")
+    p.add_argument("--force", action="store_true", help="overwrite results in a non-empty --out")
+    p.set_defaults(func=cmd_verify)
+
+    p = sub.add_parser("torques", help="inverse dynamics (RNEA) of a joint-angle time series")
+    p.add_argument("kinematics", metavar="KINEMATICS.csv", help="time [s] and joint angles [rad]")
+    p.add_argument("--out", required=True, metavar="TORQUES.csv", help="joint torques [N m]")
+    p.add_argument("--derivatives", choices=DERIVATIVE_SCHEMES, default="spline",
+                   help="velocity/acceleration scheme (default: quintic spline)")
+    p.add_argument("--gravity", action="store_true", help="gravity on (-9.81 m/s^2 along -z of the palm frame)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_torques)
+
+    p = sub.add_parser("simulate", help="forward dynamics (ABA) from a torque time series")
+    p.add_argument("torques", metavar="TORQUES.csv", help="time [s] and joint torques [N m]")
+    p.add_argument("--out", required=True, metavar="SIMULATED.csv", help="joint angles [rad]")
+    p.add_argument("--q0", help="initial angles: posture name, 15 numbers [rad], or joint=value,... (default: 0)")
+    p.add_argument("--v0", help="initial velocities [rad/s]: 15 numbers or joint=value,... (default: rest)")
+    p.add_argument("--integrator", choices=INTEGRATORS, default="rk4")
+    p.add_argument("--interpolation", choices=INTERPOLATIONS, default="akima")
+    p.add_argument("--substeps", type=int, default=1, help="RK4 steps per torque sample interval")
+    p.add_argument("--gravity", action="store_true", help="gravity on (-9.81 m/s^2 along -z of the palm frame)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("info", help="model summary: joints, limits, masses, inertias")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except HanddynError as error:
+        print(f"handdyn {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as error:
+        print(f"handdyn {args.command}: error: {error.filename or ''}: {error.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"handdyn {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,190 @@
+"""The URDF is the paper's hand: Table 1 masses, lengths and centres of mass, planar digits,
+MotionView joint centres, design §3 joint names."""
+
+import re
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yourdfpy
+
+from conftest import ROOT, SHARED, example_robot_data_urdf
+from paper_values import DIGIT_SEGMENTS, JOINTS, TABLE1, pinch_posture_rad
+
+URDF = ROOT / "urdf" / "right_hand.urdf"
+
+
+def test_urdf_loads_in_pinocchio_with_the_design_joint_order():
+    model, collision, visual = pin.buildModelsFromUrdf(str(URDF))
+    assert model.nq == model.nv == 15
+    assert list(model.names)[1:] == JOINTS
+    assert all(model.joints[i].shortname() == "JointModelRZ" for i in range(1, 16))
+    assert len(visual.geometryObjects) > 15
+
+
+def test_urdf_loads_in_yourdfpy():
+    robot = yourdfpy.URDF.load(str(URDF))
+    assert robot.actuated_joint_names == JOINTS
+    assert all(robot.joint_map[j].type == "revolute" for j in JOINTS)
+    assert "xacro" not in URDF.read_text()
+
+
+def test_total_mass_is_table1(hand):
+    assert hand.total_mass == pytest.approx(sum(row[3] for row in TABLE1.values()) * 1e-3, rel=1e-12)
+
+
+def test_every_moving_segment_has_table1_mass_length_and_centre_of_mass(hand):
+    model = hand.model
+    for digit, segments in DIGIT_SEGMENTS.items():
+        joint_ids = [model.getJointId(j) for j in JOINTS if j.startswith(digit)]
+        tip = model.frames[model.getFrameId(f"{digit}_tip")]
+        for k, (segment, jid) in enumerate(zip(segments, joint_ids)):
+            length, com, diameter, mass = TABLE1[segment]
+            inertia = model.inertias[jid]
+            assert inertia.mass == pytest.approx(mass * 1e-3, rel=1e-12), segment
+            assert np.allclose(inertia.lever, [com * 1e-3, 0, 0], atol=1e-12), segment
+            # Segment length: distance to the next joint (or the fingertip frame).
+            distal = model.jointPlacements[joint_ids[k + 1]] if k < 2 else tip.placement
+            assert np.linalg.norm(distal.translation) == pytest.approx(length * 1e-3, rel=1e-12), segment
+            # Solid cylinder of the Table 1 diameter, about the centre of mass.
+            r, d, m = diameter * 0.5e-3, length * 1e-3, mass * 1e-3
+            expected = np.diag([m * r * r / 2, m * (3 * r * r + d * d) / 12, m * (3 * r * r + d * d) / 12])
+            assert np.allclose(inertia.inertia, expected, rtol=1e-9, atol=0), segment
+
+
+def test_fixed_metacarpals_have_table1_mass_and_centre_of_mass():
+    robot = yourdfpy.URDF.load(str(URDF))
+    for finger in ("index", "middle", "ring", "small"):
+        length, com, diameter, mass = TABLE1[f"{finger}_metacarpal"]
+        link = robot.link_map[f"{finger}_metacarpal"]
+        assert link.inertial.mass == pytest.approx(mass * 1e-3)
+        assert np.allclose(link.inertial.origin[:3, 3], [com * 1e-3, 0, 0])
+        joint = robot.joint_map[f"{finger}_cmc"]
+        assert joint.type == "fixed" and joint.parent == "palm"
+        mcp = robot.joint_map[f"{finger}_mcp"]
+        assert np.linalg.norm(mcp.origin[:3, 3]) == pytest.approx(length * 1e-3)
+
+
+def test_each_digit_moves_in_one_plane_perpendicular_to_its_segments(hand):
+    model, data = hand.model, hand.model.createData()
+    rng = np.random.default_rng(1)
+    for trial in range(5):
+        q = rng.uniform(-0.5, 1.0, 15)
+        pin.forwardKinematics(model, data, q)
+        for digit in DIGIT_SEGMENTS:
+            ids = [model.getJointId(j) for j in JOINTS if j.startswith(digit)]
+            axes = [data.oMi[i].rotation[:, 2] for i in ids]
+            for axis in axes[1:]:
+                assert np.allclose(axis, axes[0], atol=1e-12)
+            # Joint centres and the fingertip all lie in the plane through the first joint.
+            points = [data.oMi[i].translation for i in ids]
+            pin.updateFramePlacements(model, data)
+            points.append(data.oMf[model.getFrameId(f"{digit}_tip")].translation)
+            offsets = [np.dot(p - points[0], axes[0]) for p in points]
+            assert np.allclose(offsets, 0, atol=1e-12), digit
+
+
+def test_committed_urdf_is_what_the_generator_writes():
+    from handdyn.urdf_builder import build_urdf
+
+    assert URDF.read_text() == build_urdf(), "run `make urdf` after editing handdyn/data/right_hand.toml"
+
+
+def test_postures_are_the_papers(hand):
+    assert np.allclose(hand.posture("initial"), 0)
+    assert np.allclose(hand.posture("lateral_pinch"), pinch_posture_rad(), atol=1e-12)
+    lower, upper = hand.limits
+    assert np.all(lower <= hand.posture("lateral_pinch")) and np.all(hand.posture("lateral_pinch") <= upper)
+
+
+def _mdl_points():
+    """Literal points of the authors' MotionView model, read from its MDL file."""
+    files = sorted((SHARED / "reference" / "motionview").glob("*.mdl"))
+    if not files:
+        pytest.skip("../shared/reference/motionview is not here")
+    points = {}
+    for name, x, y, z in re.findall(
+        r"\*SetPoint\(\s*(\w+),\s*(-?[\d.eE+-]+),\s*(-?[\d.eE+-]+),\s*(-?[\d.eE+-]+)\s*\)", files[0].read_text()
+    ):
+        points[name] = np.array([float(x), float(y), float(z)])
+    return points
+
+
+def _to_base(points, p):
+    """MotionView mm -> URDF palm frame m: origin mid-wrist, x = -Y, y = -Z, z = X (urdf/README.md)."""
+    origin = 0.5 * (points["p_radio_carpo"] + points["p_ulna_carpo"])
+    d = (p - origin) * 1e-3
+    return np.array([-d[1], -d[2], d[0]])
+
+
+def test_joint_centres_at_q0_are_motionview_joint_centres(hand):
+    pts = _mdl_points()
+    mid = lambda a, b: 0.5 * (pts[a] + pts[b])
+    expected = {
+        "thumb_tmc": mid("p_polegar_metacarpo_inf", "p_polegar_trapezio"),
+        "thumb_mcp": pts["p_polegar_metacarpofalangeana0"],
+        "thumb_ip": pts["p_polegar_interfalangeana0"],
+        "index_mcp": mid("p_indicador_metacarpo_sup0", "p_indicador_falange_proximal_inf"),
+        "index_pip": pts["p_indicador_interfalangeana_proximal0"],
+        "index_dip": pts["p_indicador_interfalangeana_distal0"],
+        "middle_mcp": mid("p_medio_falange_proximal_inf", "p_medio_metacarpo_sup0"),
+        "middle_pip": pts["p_medio_interfalangeana_proximal0"],
+        "middle_dip": pts["p_medio_interfalangeana_distal0"],
+        "ring_mcp": pts["p_anelar_metacarpofalangeana0"],
+        "ring_pip": pts["p_anelar_interfalangeana_proximal0"],
+        "ring_dip": pts["p_anelar_interfalangeana_distal0"],
+        "small_mcp": mid("p_minimo_metacarpo_sup0", "p_minimo_falange_proximal_inf"),
+        "small_pip": pts["p_minimo_interfalangeana_proximal0"],
+        "small_dip": pts["p_minimo_interfalangeana_distal0"],
+    }
+    data = hand.model.createData()
+    pin.forwardKinematics(hand.model, data, np.zeros(15))
+    for joint, point in expected.items():
+        ours = data.oMi[hand.model.getJointId(joint)].translation
+        assert np.linalg.norm(ours - _to_base(pts, point)) < 0.1e-3, joint  # within 0.1 mm
+
+
+def test_finger_axes_are_motionview_marker_z_and_thumb_axis_is_the_tmc_crosspin(hand):
+    pts = _mdl_points()
+    data = hand.model.createData()
+    pin.forwardKinematics(hand.model, data, np.zeros(15))
+    to_base = lambda v: np.array([-v[1], -v[2], v[0]])
+    crosspin = to_base(pts["p_Tengkorak00121_cg"] - pts["p_mpr4"])
+    crosspin /= np.linalg.norm(crosspin)
+    thumb_axis = data.oMi[hand.model.getJointId("thumb_tmc")].rotation[:, 2]
+    # The crosspin made perpendicular to the thumb: 16.6 degrees from it (urdf/README.md).
+    assert np.degrees(np.arccos(thumb_axis @ crosspin)) == pytest.approx(16.57, abs=0.05)
+    for finger in ("index", "middle", "ring", "small"):
+        axis = data.oMi[hand.model.getJointId(f"{finger}_mcp")].rotation[:, 2]
+        assert np.degrees(np.arccos(axis @ to_base(np.array([0, 0, 1.0])))) < 9.0, finger
+
+
+def test_load_hand_takes_any_urdf_without_digits():
+    import handdyn
+
+    allegro = handdyn.load_hand(example_robot_data_urdf("allegro_hand_description/urdf/allegro_right_hand.urdf"))
+    assert allegro.nq == 16 and allegro.digits == {}
+    assert np.allclose(allegro.posture("initial"), 0)
+
+
+def test_urdf_ships_in_the_wheel_and_loads_from_it(tmp_path):
+    pytest.importorskip("hatchling")
+    built = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path), str(ROOT)],
+        capture_output=True, text=True,
+    )
+    assert built.returncode == 0, built.stderr
+    wheel = next(tmp_path.glob("handdyn-*.whl"))
+    with zipfile.ZipFile(wheel) as archive:
+        assert "handdyn/urdf/right_hand.urdf" in archive.namelist()
+        archive.extractall(tmp_path / "site")
+    probe = subprocess.run(
+        [sys.executable, "-c", "import handdyn; h = handdyn.load_hand(); print(h.urdf_path, h.nq)"],
+        capture_output=True, text=True, cwd=tmp_path, env={"PYTHONPATH": str(tmp_path / "site"), "PATH": ""},
+    )
+    assert probe.returncode == 0, probe.stderr
+    path, nq = probe.stdout.split()
+    assert path.startswith(str(tmp_path / "site")) and nq == "15"

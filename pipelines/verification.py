@@ -113,7 +113,7 @@ def _table2_rows(result: VerificationResult, paper: dict) -> list[list[str]]:
     for m in result.metrics:
         paper_diff, paper_r = paper.get(m.joint, (float("nan"), float("nan")))
         rows.append([
-            m.joint, f"{paper_diff:.4g}", f"{m.endpoint_difference_percent:.2e}",
+            m.joint, f"{paper_diff:g}", f"{m.endpoint_difference_percent:.2e}",
             f"{paper_r:.4f}", f"{m.r:.6f}", f"{np.degrees(m.expected_final_rad):.2f}",
             f"{np.degrees(m.obtained_final_rad):.2f}",
         ])

@@ -1,0 +1,56 @@
+"""The verification reproduces the paper's recipe, and ABA undoes RNEA on it (Table 2)."""
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from paper_values import JOINTS, pinch_posture_rad
+from pipelines.cli import main
+from pipelines.verification import expected_kinematics, load_config, run_verification, sigmoid_signal
+
+
+def test_signal_is_the_papers_recipe():
+    kinematics = dict(load_config()["kinematics"], smoothing_p=1.0)  # p = 1: no smoothing
+    time, signal = sigmoid_signal(kinematics)
+    assert time.size == 4300 and time[0] == 0 and time[-1] == pytest.approx(10.37)
+    assert np.allclose(signal[:150], 0, atol=1e-9) and np.allclose(signal[-150:], 1, atol=1e-9)
+    middle = time[150:-150]
+    assert np.allclose(signal[150:-150], 1.2 / (1 + np.exp(-(middle - 5))), atol=1e-9)
+
+
+def test_expected_kinematics_span_initial_to_pinch(hand):
+    expected = expected_kinematics(hand, load_config()["kinematics"])
+    assert expected.names == tuple(JOINTS)
+    assert np.allclose(expected.values.min(axis=0), 0, atol=1e-15)
+    assert np.allclose(expected.values.max(axis=0), pinch_posture_rad(), atol=1e-12)
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "adaptive"])
+def test_aba_undoes_rnea_on_the_verification_case(hand, integrator):
+    config = load_config()
+    config["dynamics"]["integrator"] = integrator
+    result = run_verification(hand, config)
+    assert len(result.metrics) == 15
+    for m in result.metrics:
+        assert m.endpoint_difference_percent <= 0.1, m
+        assert m.r >= 0.9999, m
+
+
+def test_verify_writes_the_design_files(tmp_path, capsys):
+    out = tmp_path / "verification"
+    assert main(["verify", "--out", str(out)]) == 0
+    for name in ("expected.csv", "torques.csv", "simulated.csv", "metrics.csv", "angles.png", "torques.png", "report.html"):
+        assert (out / name).stat().st_size > 0, name
+    with open(out / "metrics.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["joint"] for r in rows] == JOINTS
+    assert list(rows[0]) == ["joint", "r", "endpoint_difference_percent", "expected_final_rad", "obtained_final_rad"]
+    assert all(float(r["endpoint_difference_percent"]) <= 0.1 and float(r["r"]) >= 0.9999 for r in rows)
+    report = (out / "report.html").read_text()
+    assert "7.211" in report and "3.7976" in report  # the paper's Table 2 beside ours
+    assert "max 7.21 %" in capsys.readouterr().out
+    # A second run refuses to overwrite without --force.
+    assert main(["verify", "--out", str(out)]) == 2
+    assert main(["verify", "--out", str(out), "--force"]) == 0

@@ -1,0 +1,120 @@
+"""The command line: round trips, and bad input ends in one line, exit code 2, no output file."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from paper_values import JOINTS
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def write_kinematics(path, n=300, joints=JOINTS):
+    t = np.linspace(0, 1.0, n)
+    s = t / t[-1]
+    profile = 10 * s**3 - 15 * s**4 + 6 * s**5
+    lines = ["time," + ",".join(joints)]
+    lines += [f"{ti:.12g}," + ",".join(f"{0.8 * p:.12g}" for _ in joints) for ti, p in zip(t, profile)]
+    path.write_text("\n".join(lines) + "\n")
+    return t, 0.8 * profile
+
+
+def test_torques_then_simulate_returns_the_kinematics(tmp_path):
+    t, profile = write_kinematics(tmp_path / "kin.csv")
+    done = run("torques", tmp_path / "kin.csv", "--out", tmp_path / "tau.csv")
+    assert done.returncode == 0, done.stderr
+    done = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "sim.csv")
+    assert done.returncode == 0, done.stderr
+    assert "dynamics evaluations" in done.stdout
+    sim = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
+    header = (tmp_path / "sim.csv").read_text().splitlines()[0].split(",")
+    assert header == ["time"] + JOINTS
+    assert np.abs(sim[:, 1:] - profile[:, None]).max() < 1e-6
+
+
+def test_a_subset_of_joints_is_accepted_and_the_rest_held_at_zero(tmp_path):
+    write_kinematics(tmp_path / "kin.csv", joints=["index_mcp", "index_pip"])
+    assert run("torques", tmp_path / "kin.csv", "--out", tmp_path / "tau.csv").returncode == 0
+    tau = np.loadtxt(tmp_path / "tau.csv", delimiter=",", skiprows=1)
+    assert tau.shape[1] == 16
+    assert np.abs(tau[:, 1:4]).max() == 0  # the thumb does not move and feels nothing
+    assert np.abs(tau[:, 4]).max() > 0
+
+
+def test_simulate_from_a_posture(tmp_path):
+    (tmp_path / "tau.csv").write_text("time,index_mcp\n0,0\n0.5,0\n1,0\n")
+    done = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "sim.csv", "--q0", "lateral_pinch")
+    assert done.returncode == 0, done.stderr
+    last = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)[-1, 1:]
+    assert last == pytest.approx(np.radians([12.6, 21.0, 9.2] + [68.8, 68.8, 57.3] * 4))
+
+
+BAD_KINEMATICS = {
+    "missing file": (None, "no such file"),
+    "wrong first column": ("t,index_mcp\n0,0\n", "expected 'time'"),
+    "unknown joint": ("time,index_mcp,pinky_mcp\n" + "".join(f"{k},0,0\n" for k in range(10)), "unknown column 'pinky_mcp'"),
+    "non-monotonic time": ("time,index_mcp\n" + "".join(f"{t},0\n" for t in [0, 1, 2, 1.5, 3, 4, 5, 6]), "line 5: time goes back"),
+    "duplicated time": ("time,index_mcp\n" + "".join(f"{t},0\n" for t in [0, 1, 2, 2, 3, 4, 5, 6]), "line 5: time repeats"),
+    "NaN": ("time,index_mcp\n" + "".join(f"{k},{'nan' if k == 4 else 0}\n" for k in range(10)), "field 'index_mcp': line 6"),
+    "text cell": ("time,index_mcp\n" + "".join(f"{k},{'abc' if k == 2 else 0}\n" for k in range(10)), "'abc' is not a number"),
+    "too few samples": ("time,index_mcp\n0,0\n1,0\n2,0\n", "expected at least 6"),
+    "ragged row": ("time,index_mcp\n0,0\n1,0,3\n", "line 3 has 3 cells"),
+    "empty file": ("", "empty file"),
+    "binary": (b"\xff\xfe\x00\x01garbage", "not a text CSV"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_KINEMATICS))
+def test_bad_kinematics_give_one_line_exit_2_and_no_output(tmp_path, case):
+    content, message = BAD_KINEMATICS[case]
+    source = tmp_path / "kin.csv"
+    if isinstance(content, bytes):
+        source.write_bytes(content)
+    elif content is not None:
+        source.write_text(content)
+    out = tmp_path / "tau.csv"
+    done = run("torques", source, "--out", out)
+    assert done.returncode == 2
+    assert done.stdout == ""
+    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+    assert message in done.stderr and str(source) in done.stderr
+    assert list(tmp_path.iterdir()) == ([source] if content is not None else [])
+
+
+def test_an_existing_output_is_not_overwritten_without_force(tmp_path):
+    write_kinematics(tmp_path / "kin.csv")
+    (tmp_path / "tau.csv").write_text("precious\n")
+    done = run("torques", tmp_path / "kin.csv", "--out", tmp_path / "tau.csv")
+    assert done.returncode == 2 and "--force" in done.stderr
+    assert (tmp_path / "tau.csv").read_text() == "precious\n"
+    assert run("torques", tmp_path / "kin.csv", "--out", tmp_path / "tau.csv", "--force").returncode == 0
+
+
+def test_bad_initial_state_and_bad_urdf(tmp_path):
+    (tmp_path / "tau.csv").write_text("time,index_mcp\n0,0\n1,0\n")
+    done = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "sim.csv", "--q0", "1,2,3")
+    assert done.returncode == 2 and "expected a posture" in done.stderr
+    done = run("--urdf", tmp_path / "nope.urdf", "info")
+    assert done.returncode == 2 and "no such URDF" in done.stderr
+    (tmp_path / "broken.urdf").write_text("<robot name='x'><link name='a'>")
+    done = run("--urdf", tmp_path / "broken.urdf", "info")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert not (tmp_path / "sim.csv").exists()
+
+
+def test_info_lists_joints_limits_masses_and_inertias():
+    done = run("info", "--json")
+    assert done.returncode == 0, done.stderr
+    info = json.loads(done.stdout)
+    assert [j["joint"] for j in info["joints"]] == JOINTS
+    assert info["total_mass_kg"] == pytest.approx(0.3616)
+    index_proximal = info["joints"][3]
+    assert index_proximal["segment"] == "index_proximal" and index_proximal["mass_kg"] == pytest.approx(0.0425)
+    assert index_proximal["upper_deg"] == pytest.approx(90.0)
+    table = run("info").stdout
+    assert "thumb_tmc" in table and "42.5" in table

@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo urdf install clean
+.PHONY: test demo urdf bench install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -28,3 +28,7 @@ urdf: $(STAMP)
 
 clean:
 	rm -rf $(VENV) out test-artifacts
+
+# Benchmarks run on demand, not in CI.
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_verification.py

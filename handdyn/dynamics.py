@@ -11,6 +11,7 @@ sample grid (optionally subdivided) or by SciPy's adaptive DOP853.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,9 +83,15 @@ def joint_derivatives(time: np.ndarray, q: np.ndarray, scheme: str = "spline"):
     raise InputError(f"unknown derivative scheme '{scheme}': expected one of {DERIVATIVE_SCHEMES}")
 
 
-def rnea_batch(model: pin.Model, q: np.ndarray, v: np.ndarray, a: np.ndarray, threads: int = 1) -> np.ndarray:
-    """RNEA torques for N samples (arrays of shape (N, nv)), in [N m], shape (N, nv)."""
+def rnea_batch(
+    model: pin.Model, q: np.ndarray, v: np.ndarray, a: np.ndarray, threads: int | None = None
+) -> np.ndarray:
+    """RNEA torques for N samples (arrays of shape (N, nv)), in [N m], shape (N, nv).
+
+    Long batches run in Pinocchio's ``rneaInParallel`` on ``threads`` threads (default: all cores).
+    """
     n = q.shape[0]
+    threads = (os.cpu_count() or 1) if threads is None else threads
     if threads > 1 and n >= PARALLEL_MIN_BATCH:
         pool = pin.ModelPool(model, threads)
         tau = np.empty((model.nv, n), order="F")
@@ -104,7 +111,7 @@ def inverse_dynamics(
     *,
     gravity: bool | float = False,
     derivatives: str = "spline",
-    threads: int = 1,
+    threads: int | None = None,
 ) -> TimeSeries:
     """Joint torques that produce the joint-angle trajectory q(t).
 
@@ -114,7 +121,7 @@ def inverse_dynamics(
         q: Joint angles in [rad]: an (N, nv) array, or a TimeSeries (absent joints stay at 0).
         gravity: Off (the paper), on (True, 9.81 m/s^2 along -z of the base), or a magnitude.
         derivatives: ``spline`` (quintic interpolating spline) or ``central`` differences.
-        threads: Threads for Pinocchio's ``rneaInParallel`` on long series.
+        threads: Threads for Pinocchio's ``rneaInParallel`` on long series (default: all cores).
 
     Returns:
         Torques in [N m], one channel per joint of the hand.

@@ -1,10 +1,12 @@
 # `make test` and `make demo` work on a fresh machine with only Python 3.11+ and make.
+# `make demo` runs the validation of the synthetic sample recordings in data/ (`make verify`: the
+# paper's verification).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo urdf bench install clean
+.PHONY: test demo verify urdf bench install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -20,7 +22,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)
-	$(BIN)/handdyn verify --out out/verification --force
+	$(BIN)/handdyn validate data --out out/validation --force
 
 # Regenerate urdf/right_hand.urdf from the parameter table handdyn/data/right_hand.toml.
 urdf: $(STAMP)
@@ -32,3 +34,6 @@ clean:
 # Benchmarks run on demand, not in CI.
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_verification.py
+
+verify: $(STAMP)
+	$(BIN)/handdyn verify --out out/verification --force

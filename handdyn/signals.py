@@ -38,3 +38,23 @@ class SmoothingSpline:
         u = (np.asarray(x, dtype=float) - self.centre) / self.scale
         values = np.stack([s(u, nu) for s in self._splines], axis=-1) / self.scale**nu
         return values.reshape(np.shape(x) + self._shape)
+
+
+def normalise_to_range(values: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Map each column's range onto [start, end] (the paper's normalisation to the model).
+
+    The extreme on the side where the signal starts maps to ``start`` and the opposite extreme to
+    ``end``: for a signal that rises (last sample >= first), its minimum goes to ``start`` and its
+    maximum to ``end``; for one that falls, the other way round. ``values``: (N,) or (N, k);
+    ``start``, ``end``: scalars or (k,). A constant column maps to ``start``.
+    """
+    values = np.asarray(values, dtype=float)
+    column = values.ndim == 1
+    v = values[:, None] if column else values
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    rising = v[-1] >= v[0]
+    first, last = np.where(rising, lo, hi), np.where(rising, hi, lo)
+    span = last - first
+    unit = np.divide(v - first, span, out=np.zeros_like(v), where=span != 0)
+    out = np.asarray(start) + unit * (np.asarray(end) - np.asarray(start))
+    return out[:, 0] if column else out

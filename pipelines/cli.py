@@ -149,6 +149,52 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_validate(args) -> int:
+    from pipelines.validation import validate
+
+    hand = _load_hand(args)
+    run = validate(
+        hand, args.data_dir, args.out, overwrite=args.force, markers=args.markers,
+        config_path=args.config, max_gap=args.max_gap, start=args.start,
+    )
+    ok = len(run.results) - len(run.failed)
+    print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
+    for result in run.failed:
+        print(f"handdyn validate: error: {result.error}", file=sys.stderr)
+    return EXIT_BAD_INPUT if run.failed else 0
+
+
+def cmd_angles(args) -> int:
+    from handdyn.files import check_writable
+    from handdyn.markerset import MAPPING_FILE, load_mapping
+    from pipelines.validation import load_config, smoothed_angles
+
+    out = check_writable(args.out, args.force)
+    processing = load_config(args.config)["processing"]
+    mapping_path = Path(args.markers) if args.markers else Path(args.recording).parent / MAPPING_FILE
+    mapping = load_mapping(mapping_path) if (args.markers or mapping_path.is_file()) else None
+    max_gap = args.max_gap if args.max_gap is not None else int(processing["max_gap_frames"])
+    angles = smoothed_angles(
+        args.recording, mapping, max_gap, float(processing["smoothing_p"]), bool(processing["normalize_abscissa"])
+    )
+    angles.write_csv(out)
+    print(f"wrote {out}: {len(angles)} frames, joint angles {', '.join(angles.names)} [rad]")
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    from handdyn.recordings import read_recording
+
+    summary = read_recording(args.recording).summary()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"{args.recording}: {summary['format']} (version {summary['version'] or '-'})")
+    print(f"  {summary['frames']} frames at {summary['frame_rate']:g} Hz, units {summary['units']}")
+    print(f"  {len(summary['markers'])} markers: {', '.join(summary['markers'])}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handdyn",
@@ -184,6 +230,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gravity", action="store_true", help="gravity on (-9.81 m/s^2 along -z of the palm frame)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("validate", help="the paper's validation for every recording of a folder")
+    p.add_argument("data_dir", metavar="DATA_DIR", help="folder of recordings (.csv Motive, .c3d, .trc)")
+    p.add_argument("--out", help="output folder (default: DATA_DIR-validation beside the data)")
+    p.add_argument("--markers", help="marker mapping TOML (default: DATA_DIR/markers.toml if present)")
+    p.add_argument("--config", help="validation parameters TOML (default: the paper's)")
+    p.add_argument("--max-gap", type=int, help="longest occlusion filled, in frames (default: 10)")
+    p.add_argument("--start", choices=("expected", "rest"),
+                   help="simulation start: the expected initial state (default) or rest, as the paper")
+    p.add_argument("--force", action="store_true", help="overwrite results in a non-empty --out")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("angles", help="marker-derived joint angles of one recording (smoothed)")
+    p.add_argument("recording", metavar="RECORDING", help="a .csv (Motive), .c3d or .trc file")
+    p.add_argument("--out", required=True, metavar="ANGLES.csv", help="joint angles [rad]")
+    p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
+    p.add_argument("--config", help="validation parameters TOML (default: the paper's)")
+    p.add_argument("--max-gap", type=int, help="longest occlusion filled, in frames (default: 10)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_angles)
+
+    p = sub.add_parser("inspect", help="what a recording holds: format, frame rate, frames, units, markers")
+    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("info", help="model summary: joints, limits, masses, inertias")
     p.add_argument("--json", action="store_true", help="machine-readable output")

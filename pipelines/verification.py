@@ -12,37 +12,27 @@ point is 83 % of the way to the pinch posture. All parameters are in verificatio
 from __future__ import annotations
 
 import time as clock
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from handdyn.dynamics import SimulationResult, inverse_dynamics, joint_derivatives, simulate
+from handdyn.dynamics import joint_derivatives
 from handdyn.errors import InputError
 from handdyn.files import check_output_dir
 from handdyn.hand import Hand
-from handdyn.metrics import JointMetrics, compare, write_metrics_csv
 from handdyn.plots import plot_expected_vs_obtained, plot_torques, save_figure
 from handdyn.report import image, paragraph, table, write_report
-from handdyn.signals import SmoothingSpline, sigmoid
+from handdyn.signals import SmoothingSpline, normalise_to_range, sigmoid
 from handdyn.timeseries import TimeSeries
+from pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
 
 CONFIG_NAME = "verification.toml"
 
 
 def load_config(path: str | Path | None = None) -> dict:
     """The verification parameters (the packaged verification.toml unless ``path`` is given)."""
-    if path is None:
-        return tomllib.loads(resources.files("pipelines").joinpath(CONFIG_NAME).read_text())
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError("no such file", path=str(path)) from None
-    except tomllib.TOMLDecodeError as error:
-        raise InputError(f"not valid TOML ({error})", path=str(path)) from None
+    return load_toml(CONFIG_NAME, path)
 
 
 def sigmoid_signal(kinematics: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -61,54 +51,30 @@ def sigmoid_signal(kinematics: dict) -> tuple[np.ndarray, np.ndarray]:
     return time, SmoothingSpline(time, raw, kinematics["smoothing_p"])(time)
 
 
-def normalise(signal: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Map the signal's [min, max] onto [start, end] for every joint: shape (N, len(start))."""
-    unit = (signal - signal.min()) / (signal.max() - signal.min())
-    return start + np.outer(unit, end - start)
-
-
 def expected_kinematics(hand: Hand, kinematics: dict) -> TimeSeries:
-    """The expected joint angles of the verification, in [rad]."""
+    """The expected joint angles of the verification, in [rad]: the signal's range mapped onto
+    each joint's range from the ``from_posture`` to the ``to_posture``."""
     time, signal = sigmoid_signal(kinematics)
-    q = normalise(signal, hand.posture(kinematics["from_posture"]), hand.posture(kinematics["to_posture"]))
+    start, end = hand.posture(kinematics["from_posture"]), hand.posture(kinematics["to_posture"])
+    q = normalise_to_range(np.repeat(signal[:, None], hand.nq, axis=1), start, end)
     return TimeSeries(time, q, hand.joint_names, "rad")
 
 
-@dataclass(frozen=True)
-class VerificationResult:
-    expected: TimeSeries
-    torques: TimeSeries
-    simulation: SimulationResult
-    metrics: list[JointMetrics]
-    seconds: dict[str, float]
-
-
-def run_verification(hand: Hand, config: dict | None = None) -> VerificationResult:
+def run_verification(hand: Hand, config: dict | None = None) -> DynamicsRun:
     """Run the verification in memory; nothing is written."""
     config = config or load_config()
-    dyn = config["dynamics"]
-    seconds = {}
+    dynamics = config["dynamics"]
     start = clock.perf_counter()
     expected = expected_kinematics(hand, config["kinematics"])
-    seconds["kinematics"] = clock.perf_counter() - start
-
-    start = clock.perf_counter()
-    torques = inverse_dynamics(hand, expected.time, expected, gravity=dyn["gravity"], derivatives=dyn["derivatives"])
-    seconds["inverse dynamics (RNEA)"] = clock.perf_counter() - start
-
-    q0 = expected.values[0]
+    kinematics_seconds = clock.perf_counter() - start
     # The smoothed signal is not exactly at rest at t = 0: start in the expected initial state.
-    v0 = joint_derivatives(expected.time, expected.values, dyn["derivatives"])[0][0]
-    start = clock.perf_counter()
-    simulation = simulate(
-        hand, torques.time, torques, q0, v0, gravity=dyn["gravity"], integrator=dyn["integrator"],
-        interpolation=dyn["interpolation"], substeps=dyn["substeps"],
-    )
-    seconds["forward simulation (ABA)"] = clock.perf_counter() - start
-    return VerificationResult(expected, torques, simulation, compare(expected, simulation.q), seconds)
+    v0 = joint_derivatives(expected.time, expected.values, dynamics["derivatives"])[0][0]
+    run = run_dynamics(hand, expected, dynamics, v0)
+    run.seconds["kinematics"] = kinematics_seconds
+    return run
 
 
-def _table2_rows(result: VerificationResult, paper: dict) -> list[list[str]]:
+def _table2_rows(result: DynamicsRun, paper: dict) -> list[list[str]]:
     rows = []
     for m in result.metrics:
         paper_diff, paper_r = paper.get(m.joint, (float("nan"), float("nan")))
@@ -120,13 +86,9 @@ def _table2_rows(result: VerificationResult, paper: dict) -> list[list[str]]:
     return rows
 
 
-def write_outputs(result: VerificationResult, hand: Hand, config: dict, out: Path) -> list[Path]:
+def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> list[Path]:
     """Write the design §3 files of ``handdyn verify`` into ``out`` (each file atomically)."""
-    out.mkdir(parents=True, exist_ok=True)
-    result.expected.write_csv(out / "expected.csv")
-    result.torques.write_csv(out / "torques.csv")
-    result.simulation.q.write_csv(out / "simulated.csv")
-    write_metrics_csv(result.metrics, out / "metrics.csv")
+    files = write_dynamics_files(result, out)
     save_figure(
         plot_expected_vs_obtained(result.expected, result.simulation.q, hand.digits,
                                   "Verification: expected (solid) vs simulated (dashed), cf. the paper's Fig. 12"),
@@ -172,8 +134,7 @@ def write_outputs(result: VerificationResult, hand: Hand, config: dict, out: Pat
             ]),
         ],
     )
-    return [out / n for n in ("expected.csv", "torques.csv", "simulated.csv", "metrics.csv",
-                              "angles.png", "torques.png", "report.html")]
+    return files + [out / n for n in ("angles.png", "torques.png", "report.html")]
 
 
 def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: str | Path | None = None):

@@ -1,0 +1,337 @@
+"""Motion-capture recordings: OptiTrack Motive CSV exports, C3D (through ezc3d) and OpenSim TRC.
+
+Every reader returns a :class:`Recording`: marker trajectories in [m] (NaN where a marker is
+occluded), the frame rate, the time of each frame, the units the file was written in, and the
+file's metadata.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handdyn.errors import InputError
+
+#: Length unit names as files write them (case ignored) -> metres per unit.
+UNIT_SCALE = {
+    "millimeters": 1e-3, "millimetres": 1e-3, "mm": 1e-3,
+    "centimeters": 1e-2, "centimetres": 1e-2, "cm": 1e-2,
+    "meters": 1.0, "metres": 1.0, "m": 1.0,
+}
+FORMATS = {".csv": "motive-csv", ".c3d": "c3d", ".trc": "trc"}
+RECORDING_SUFFIXES = tuple(FORMATS)
+FRAME_RATE_TOLERANCE = 0.01  # relative deviation of a frame interval from 1 / frame_rate
+MOTIVE_1_1_UNITS = "Meters"  # format 1.1 has no units field; Motive 1.x exported metres
+
+
+@dataclass
+class Recording:
+    """Marker trajectories of one recording.
+
+    Attributes:
+        path: The file.
+        format: ``motive-csv``, ``c3d`` or ``trc``.
+        version: The format version as written (Motive's Format Version, TRC's PathFileType).
+        frame_rate: Frames per second [Hz].
+        time: Time of each frame in [s], shape (N,).
+        frames: Frame numbers as written, shape (N,).
+        units: The length unit the file was written in, as written.
+        markers: Marker label (as written, e.g. ``Hand:IE``) -> positions in [m], shape (N, 3).
+        rigid_bodies: Motive rigid bodies: name -> {"position" (N, 3) [m], "rotation" (N, 3 or 4),
+            "rotation_type"}.
+        metadata: Other header fields (e.g. Motive's Take Name, Capture Start Time).
+    """
+
+    path: Path
+    format: str
+    version: str | None
+    frame_rate: float
+    time: np.ndarray
+    frames: np.ndarray
+    units: str
+    markers: dict[str, np.ndarray]
+    rigid_bodies: dict[str, dict] = field(default_factory=dict)
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.time.size)
+
+    def summary(self) -> dict:
+        """What ``handdyn inspect`` prints."""
+        return {
+            "format": self.format,
+            "version": self.version,
+            "frame_rate": self.frame_rate,
+            "frames": self.n_frames,
+            "units": self.units,
+            "markers": list(self.markers),
+        }
+
+
+def _scale(units: str, where: str) -> float:
+    try:
+        return UNIT_SCALE[units.strip().lower()]
+    except KeyError:
+        raise InputError(
+            f"unknown length unit '{units}': expected one of Millimeters, Centimeters, Meters (mm, cm, m)",
+            path=where,
+        ) from None
+
+
+def _check_frames(time: np.ndarray, frame_rate: float, where: str) -> None:
+    if not (math.isfinite(frame_rate) and frame_rate > 0):
+        raise InputError(f"frame rate {frame_rate} is not a positive number", path=where)
+    if time.size < 2:
+        raise InputError(f"{time.size} frame(s), expected a recording of several frames", path=where)
+    if not np.all(np.isfinite(time)):
+        raise InputError("a frame has no valid time", path=where)
+    step = np.diff(time)
+    bad = np.flatnonzero(np.abs(step * frame_rate - 1.0) > FRAME_RATE_TOLERANCE)
+    if bad.size:
+        k = bad[0]
+        raise InputError(
+            f"inconsistent frame rate: frames {k} and {k + 1} are {step[k]:.6g} s apart, expected "
+            f"1/{frame_rate:g} Hz = {1 / frame_rate:.6g} s",
+            path=where,
+        )
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read a recording, choosing the reader by the file's suffix (.csv, .c3d, .trc)."""
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise InputError("no such file", path=where)
+    kind = FORMATS.get(path.suffix.lower())
+    if kind is None:
+        raise InputError(
+            f"not a recording: unknown suffix '{path.suffix}', expected one of {', '.join(RECORDING_SUFFIXES)}",
+            path=where,
+        )
+    reader = {"motive-csv": read_motive_csv, "c3d": read_c3d, "trc": read_trc}[kind]
+    recording = reader(path)
+    if not recording.markers:
+        raise InputError("no markers in this recording", path=where)
+    return recording
+
+
+# --- OptiTrack Motive CSV -------------------------------------------------------------------
+
+HEADER_LABELS = ("Type", "Name", "ID", "Parent")
+
+
+def _read_rows(path: Path) -> list[list[str]]:
+    try:
+        with path.open(newline="", encoding="utf-8-sig") as handle:
+            return list(csv.reader(handle))
+    except UnicodeDecodeError:
+        raise InputError("not a recording: not a text file", path=str(path)) from None
+    except csv.Error as error:
+        raise InputError(f"not a recording: not a valid CSV file ({error})", path=str(path)) from None
+
+
+def _key_values(row: list[str]) -> dict[str, str]:
+    return {row[i].strip(): row[i + 1].strip() for i in range(0, len(row) - 1, 2) if row[i].strip()}
+
+
+def _number(cell: str, where: str, what: str) -> float:
+    cell = cell.strip()
+    if not cell:
+        return math.nan
+    try:
+        return float(cell)
+    except ValueError:
+        raise InputError(f"{what}: '{cell}' is not a number", path=where) from None
+
+
+def read_motive_csv(path: str | Path) -> Recording:
+    """Read an OptiTrack Motive CSV export (Format Version 1.1, 1.21 to 1.25).
+
+    Layout: a key/value first row (``Format Version,1.23,Take Name,...,Export Frame
+    Rate,120.000000,...,Length Units,Millimeters,...``), a blank row, the header rows ``Type``,
+    ``Name``, ``ID`` (and ``Parent`` where present; format 1.1 writes them without these label
+    words), a component row (``Position``, ``Rotation``, ``Mean Marker Error``, ``Marker
+    Quality``), the ``Frame,Time (Seconds),X,Y,Z,...`` row, then one row per frame. Blank cells
+    (occluded markers) become NaN. Marker and rigid-body-marker positions become markers (labels
+    as written, ``Asset:Name``); rigid bodies keep their position and rotation (quaternion X, Y,
+    Z, W or Euler angles in the file's rotation order).
+    """
+    path = Path(path)
+    where = str(path)
+    rows = _read_rows(path)
+    if not rows or not rows[0] or rows[0][0].strip() != "Format Version":
+        raise InputError("not a recording: expected a Motive CSV export starting with 'Format Version'", path=where)
+    meta = _key_values(rows[0])
+    version = meta.get("Format Version", "")
+    frame_row = next((i for i, r in enumerate(rows) if r and r[0].strip() == "Frame"), None)
+    if frame_row is None:
+        raise InputError("not a recording: no 'Frame,Time,...' header row", path=where)
+    header = [r for r in rows[1:frame_row] if any(c.strip() for c in r)]
+    # Motive writes the label word in the second cell (",Type,Marker,..."); some tools in the first.
+    labelled = {}
+    for r in header:
+        label = next((c.strip() for c in r[:2] if c.strip()), "")
+        if label in HEADER_LABELS:
+            labelled[label] = r
+    if labelled:
+        types, names = labelled.get("Type"), labelled.get("Name")
+        components = header[-1] if header[-1] not in labelled.values() else None
+    elif len(header) >= 4:  # format 1.1: Type, Name, ID, component rows without label words
+        types, names, components = header[0], header[1], header[-1]
+    else:
+        types = names = components = None
+    if types is None or names is None or components is None:
+        raise InputError("not a recording: missing the Type, Name or component header rows", path=where)
+    axes = rows[frame_row]
+    width = len(axes)
+
+    def cell(row, j):
+        return row[j].strip() if j < len(row) else ""
+
+    rate_text = meta.get("Export Frame Rate") or meta.get("Capture Frame Rate")
+    if not rate_text:
+        raise InputError("no 'Export Frame Rate' or 'Capture Frame Rate' in the first row", path=where)
+    frame_rate = _number(rate_text, where, "frame rate")
+    units = meta.get("Length Units") or (MOTIVE_1_1_UNITS if version.startswith("1.1") else "")
+    if not units:
+        raise InputError("no 'Length Units' field in the first row", path=where)
+    scale = _scale(units, where)
+
+    body = [r for r in rows[frame_row + 1:] if any(c.strip() for c in r)]
+    if not body:
+        raise InputError("no frames after the header", path=where)
+    data = np.full((len(body), width), np.nan)
+    for i, r in enumerate(body):
+        if len(r) > width and any(c.strip() for c in r[width:]):
+            raise InputError(f"line {frame_row + 2 + i} has {len(r)} cells, the header {width}", path=where)
+        for j in range(min(len(r), width)):
+            data[i, j] = _number(r[j], where, f"line {frame_row + 2 + i}, column {j + 1}")
+    frames, time = data[:, 0], data[:, 1]
+    _check_frames(time, frame_rate, where)
+
+    markers: dict[str, dict[str, np.ndarray]] = {}
+    rigid: dict[str, dict] = {}
+    for j in range(2, width):
+        kind, name, component, axis = cell(types, j), cell(names, j), cell(components, j), cell(axes, j)
+        if not name:
+            continue
+        column = data[:, j]
+        if component == "Position" and kind in ("Marker", "Rigid Body Marker", "Bone Marker", ""):
+            markers.setdefault(name, {})[axis] = column * scale
+        elif kind in ("Rigid Body", "Bone") and component in ("Position", "Rotation"):
+            entry = rigid.setdefault(name, {"Position": {}, "Rotation": {}})
+            entry[component][axis] = column * (scale if component == "Position" else 1.0)
+    marker_arrays = {}
+    for name, xyz in markers.items():
+        if set(xyz) != {"X", "Y", "Z"}:
+            raise InputError(f"marker '{name}' has columns {sorted(xyz)}, expected X, Y, Z", path=where)
+        marker_arrays[name] = np.column_stack([xyz["X"], xyz["Y"], xyz["Z"]])
+    rigid_bodies = {}
+    rotation_type = meta.get("Rotation Type", "Quaternion")
+    for name, entry in rigid.items():
+        order = ("X", "Y", "Z", "W") if len(entry["Rotation"]) == 4 else tuple(entry["Rotation"])
+        rigid_bodies[name] = {
+            "position": np.column_stack([entry["Position"].get(a, np.full(len(body), np.nan)) for a in "XYZ"]),
+            "rotation": np.column_stack([entry["Rotation"][a] for a in order]) if order else np.empty((len(body), 0)),
+            "rotation_type": rotation_type,
+        }
+    return Recording(
+        path=path, format="motive-csv", version=version, frame_rate=frame_rate, time=time,
+        frames=frames, units=units, markers=marker_arrays, rigid_bodies=rigid_bodies,
+        metadata={k: v for k, v in meta.items() if k not in ("Format Version",)},
+    )
+
+
+# --- C3D ------------------------------------------------------------------------------------
+
+def read_c3d(path: str | Path) -> Recording:
+    """Read a C3D file with ezc3d: POINT:LABELS, POINT:UNITS, POINT:RATE; points with a negative
+    residual (invalid) become NaN."""
+    import ezc3d
+
+    path = Path(path)
+    where = str(path)
+    try:
+        c3d = ezc3d.c3d(str(path))
+    except Exception as error:  # ezc3d raises plain RuntimeError/ValueError on any bad byte
+        raise InputError(f"not a recording: not a C3D file ezc3d can read ({error})", path=where) from None
+    point = c3d["parameters"]["POINT"]
+    labels = [str(s).strip() for s in point["LABELS"]["value"]]
+    units = str(point["UNITS"]["value"][0]).strip() if "UNITS" in point and point["UNITS"]["value"] else ""
+    if not units:
+        raise InputError("no POINT:UNITS parameter", path=where)
+    scale = _scale(units, where)
+    frame_rate = float(np.ravel(point["RATE"]["value"])[0])
+    points = np.asarray(c3d["data"]["points"], dtype=float)  # (4, n_points, n_frames)
+    n_frames = points.shape[2]
+    residuals = c3d["data"]["meta_points"]["residuals"] if "meta_points" in c3d["data"] else None
+    first = int(c3d["header"]["points"]["first_frame"])
+    frames = np.arange(first, first + n_frames, dtype=float)
+    time = (frames - first) / frame_rate if frame_rate > 0 else frames
+    _check_frames(time, frame_rate, where)
+    markers = {}
+    for k, label in enumerate(labels[: points.shape[1]]):
+        xyz = points[:3, k, :].T * scale
+        if residuals is not None:
+            xyz[np.asarray(residuals)[0, k, :] < 0] = np.nan
+        markers[label] = xyz
+    return Recording(
+        path=path, format="c3d", version=None, frame_rate=frame_rate, time=time, frames=frames,
+        units=units, markers=markers,
+    )
+
+
+# --- OpenSim TRC ----------------------------------------------------------------------------
+
+def read_trc(path: str | Path) -> Recording:
+    """Read an OpenSim TRC marker file (tab-separated).
+
+    Layout: ``PathFileType 4 (X/Y/Z) NAME``; a row of header keys (DataRate, CameraRate,
+    NumFrames, NumMarkers, Units, OrigDataRate, OrigDataStartFrame, OrigNumFrames) and a row of
+    their values; ``Frame# Time NAME1 (blank) (blank) NAME2 ...``; ``X1 Y1 Z1 X2 ...``; data.
+    """
+    path = Path(path)
+    where = str(path)
+    try:
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
+    except UnicodeDecodeError:
+        raise InputError("not a recording: not a text file", path=where) from None
+    if not lines or not lines[0].startswith("PathFileType"):
+        raise InputError("not a recording: expected a TRC file starting with 'PathFileType'", path=where)
+    if len(lines) < 5:
+        raise InputError("truncated TRC header (expected 5 header lines)", path=where)
+    version = lines[0].split("\t")[1].strip() if "\t" in lines[0] else lines[0].split()[1]
+    keys = lines[1].split("\t")
+    values = lines[2].split("\t")
+    meta = {k.strip(): v.strip() for k, v in zip(keys, values) if k.strip()}
+    for key in ("DataRate", "Units", "NumMarkers"):
+        if key not in meta:
+            raise InputError(f"TRC header has no '{key}'", path=where)
+    frame_rate = _number(meta["DataRate"], where, "DataRate")
+    units = meta["Units"]
+    scale = _scale(units, where)
+    names_row = lines[3].split("\t")
+    if len(names_row) < 3 or names_row[0].strip() != "Frame#":
+        raise InputError("TRC line 4 should start 'Frame#<TAB>Time'", path=where)
+    names = [n.strip() for n in names_row[2::3] if n.strip()]
+    data_lines = [line for line in lines[5:] if line.strip()]
+    if not data_lines:
+        raise InputError("no frames after the header", path=where)
+    width = 2 + 3 * len(names)
+    data = np.full((len(data_lines), width), np.nan)
+    for i, line in enumerate(data_lines):
+        cells = line.split("\t")
+        for j in range(min(len(cells), width)):
+            data[i, j] = _number(cells[j], where, f"line {6 + i}, column {j + 1}")
+    frames, time = data[:, 0], data[:, 1]
+    _check_frames(time, frame_rate, where)
+    markers = {name: data[:, 2 + 3 * k: 5 + 3 * k] * scale for k, name in enumerate(names)}
+    return Recording(
+        path=path, format="trc", version=version, frame_rate=frame_rate, time=time, frames=frames,
+        units=units, markers=markers, metadata=meta,
+    )

@@ -1,0 +1,289 @@
+"""The paper's validation (Fig. 8, Tables 3 and 4) for a folder of recordings.
+
+For each recording: read the markers (Motive CSV, C3D or TRC), find the paper's marker set, fill
+short occlusion gaps, compute the six marker-derived joint angles (handdyn.marker_angles), smooth
+them (smoothing spline p = 0.998 on a normalised abscissa), normalise every angle to the model's
+range (initial pose -> lateral pinch; middle, ring and small fingers follow the index's
+normalised pattern, as the paper applies the index kinematics to them), then RNEA torques, ABA
+simulation from rest, and the paper's metrics. Recordings that fail are reported and skipped.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time as clock
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from handdyn.dynamics import joint_derivatives
+from handdyn.errors import HanddynError, InputError
+from handdyn.files import atomic_output, check_output_dir
+from handdyn.hand import Hand
+from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
+from handdyn.markerset import DEFAULT_MAX_GAP, MAPPING_FILE, fill_gaps, find_markers, load_mapping
+from handdyn.plots import plot_expected_vs_obtained, save_figure
+from handdyn.recordings import RECORDING_SUFFIXES, read_recording
+from handdyn.report import image, paragraph, table, write_report
+from handdyn.signals import SmoothingSpline, normalise_to_range
+from handdyn.timeseries import TimeSeries
+from pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
+
+CONFIG_NAME = "validation.toml"
+SUMMARY_COLUMNS = (
+    "recording", "joint", "r", "endpoint_difference_percent", "tmc_pinch_rad", "tmc_in_barroso_range",
+    "tmc_in_leon_range", "seconds", "status", "error",
+)
+#: The fingers the paper drives with the index finger's normalised kinematics.
+FOLLOWING_FINGERS = ("middle", "ring", "small")
+
+
+def load_config(path: str | Path | None = None) -> dict:
+    return load_toml(CONFIG_NAME, path)
+
+
+def smoothed_angles(
+    path: str | Path, mapping: dict[str, str] | None = None, max_gap: int = DEFAULT_MAX_GAP,
+    smoothing_p: float = 0.998, normalize_abscissa: bool = True,
+) -> TimeSeries:
+    """Steps 1-4 for one recording: markers -> gaps filled -> joint angles -> smoothing spline.
+
+    Time starts at 0 at the first frame. Angles in [rad], channels :data:`MEASURED_JOINTS`.
+    """
+    recording = read_recording(path)
+    markers = find_markers(recording, mapping)
+    markers = {name: fill_gaps(recording, xyz, name, max_gap) for name, xyz in markers.items()}
+    time = recording.time - recording.time[0]
+    raw = joint_angles(markers, time)
+    smooth = SmoothingSpline(time, raw.values, smoothing_p, normalize=normalize_abscissa)(time)
+    return TimeSeries(time, smooth, raw.names, "rad")
+
+
+def expected_from_angles(hand: Hand, angles: TimeSeries, from_posture: str, to_posture: str) -> TimeSeries:
+    """The 15 expected joint angles: each measured angle normalised to the model's range, the
+    middle, ring and small fingers following the index's normalised pattern."""
+    start, end = hand.posture(from_posture), hand.posture(to_posture)
+    q = np.empty((len(angles), hand.nq))
+    for joint in MEASURED_JOINTS:
+        k = hand.joint_index(joint)
+        q[:, k] = normalise_to_range(angles.column(joint), start[k], end[k])
+    for finger in FOLLOWING_FINGERS:
+        for level in ("mcp", "pip", "dip"):
+            k = hand.joint_index(f"{finger}_{level}")
+            q[:, k] = normalise_to_range(angles.column(f"index_{level}"), start[k], end[k])
+    return TimeSeries(angles.time, q, hand.joint_names, "rad")
+
+
+START_MODES = ("expected", "rest")
+
+
+def initial_velocity(expected: TimeSeries, dynamics: dict) -> np.ndarray | None:
+    """The simulation's initial velocities: the expected motion's, or None (rest)."""
+    mode = dynamics.get("start", "expected")
+    if mode not in START_MODES:
+        raise InputError(f"unknown start '{mode}': expected one of {', '.join(START_MODES)}", field="start")
+    if mode == "rest":
+        return None
+    return joint_derivatives(expected.time, expected.values, dynamics["derivatives"])[0][0]
+
+
+@dataclass
+class RecordingResult:
+    name: str
+    path: Path
+    angles: TimeSeries | None = None
+    run: DynamicsRun | None = None
+    seconds: float = 0.0
+    error: str | None = None
+    tmc_pinch_rad: float = float("nan")
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | None) -> RecordingResult:
+    """Run the whole validation of one recording in memory (nothing written)."""
+    processing = config["processing"]
+    result = RecordingResult(path.stem, path)
+    start = clock.perf_counter()
+    try:
+        result.angles = smoothed_angles(
+            path, mapping, int(processing["max_gap_frames"]), float(processing["smoothing_p"]),
+            bool(processing["normalize_abscissa"]),
+        )
+        expected = expected_from_angles(hand, result.angles, processing["from_posture"], processing["to_posture"])
+        result.run = run_dynamics(hand, expected, config["dynamics"], v0=initial_velocity(expected, config["dynamics"]))
+        result.tmc_pinch_rad = float(result.run.simulation.q.column("thumb_tmc")[-1])
+    except HanddynError as error:
+        result.error = str(error)
+    result.seconds = clock.perf_counter() - start
+    return result
+
+
+def literature_ranges(config: dict) -> tuple[tuple[float, float], tuple[float, float]]:
+    mean, sd = config["literature"]["barroso_mean_sd"]
+    return (mean - sd, mean + sd), tuple(config["literature"]["leon_range"])
+
+
+def _within(value: float, bounds) -> bool:
+    return bool(bounds[0] <= value <= bounds[1])
+
+
+def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path) -> None:
+    folder = out / result.name
+    result.angles.write_csv(folder / "angles.csv")
+    write_dynamics_files(result.run, folder)
+    run = result.run
+    for digit in ("index", "thumb"):
+        save_figure(
+            plot_expected_vs_obtained(
+                run.expected, run.simulation.q, {digit: hand.digits[digit]},
+                f"{result.name}: {digit}, expected (solid) vs obtained (dashed), cf. the paper's "
+                f"Fig. {13 if digit == 'index' else 14}",
+            ),
+            folder / f"{digit}.png",
+        )
+
+
+def write_summary(results: list[RecordingResult], config: dict, path: Path) -> None:
+    barroso, leon = literature_ranges(config)
+    with atomic_output(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(SUMMARY_COLUMNS)
+        for r in results:
+            if not r.ok:
+                writer.writerow([r.name, "", "", "", "", "", "", f"{r.seconds:.3f}", "failed", r.error])
+                continue
+            tmc = r.tmc_pinch_rad
+            by_joint = {m.joint: m for m in r.run.metrics}
+            for joint in MEASURED_JOINTS:
+                m = by_joint[joint]
+                writer.writerow([
+                    r.name, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}", f"{tmc:.4f}",
+                    _within(tmc, barroso), _within(tmc, leon), f"{r.seconds:.3f}", "ok", "",
+                ])
+
+
+def write_folder_report(results: list[RecordingResult], config: dict, path: Path) -> None:
+    ok = [r for r in results if r.ok]
+    barroso, leon = literature_ranges(config)
+    paper3, paper4 = config["paper"]["table3"], config["paper"]["table4"]
+    measured = [m for r in ok for m in r.run.metrics if m.joint in MEASURED_JOINTS]
+    rs = [m.r for m in measured]
+    diffs = [m.endpoint_difference_percent for m in measured]
+    sections = []
+    if measured:
+        sections.append(("Table 3: expected vs obtained (thumb and index joints)", [
+            table(
+                ["", "paper", "handdyn"],
+                [
+                    ["r, lowest", f"{paper3['r_min']:.4f}", f"{min(rs):.4f}"],
+                    ["r, highest", f"{paper3['r_max']:.4f}", f"{max(rs):.4f}"],
+                    ["end-point difference, lowest [%]", f"{paper3['difference_min_percent']:.2f}", f"{min(diffs):.3g}"],
+                    ["end-point difference, highest [%]", f"{paper3['difference_max_percent']:.2f}", f"{max(diffs):.3g}"],
+                    ["end-point difference, mean [%]", f"{paper3['difference_mean_percent']:.2f}", f"{np.mean(diffs):.3g}"],
+                ],
+            ),
+            table(
+                ["recording"] + list(MEASURED_JOINTS),
+                [[r.name] + [f"r {m.r:.4f} / {m.endpoint_difference_percent:.3g} %" for m in r.run.metrics
+                             if m.joint in MEASURED_JOINTS] for r in ok],
+            ),
+        ]))
+    rows = []
+    for k, r in enumerate(results):
+        paper_s = paper4["seconds"][k] if k < len(paper4["seconds"]) else float("nan")
+        paper_q = paper4["tmc_pinch_rad"][k] if k < len(paper4["tmc_pinch_rad"]) else float("nan")
+        if r.ok:
+            rows.append([r.name, f"{paper_s:.3f}", f"{r.seconds:.3f}", f"{paper_q:.4f}", f"{r.tmc_pinch_rad:.4f}",
+                         "yes" if _within(r.tmc_pinch_rad, barroso) else "no",
+                         "yes" if _within(r.tmc_pinch_rad, leon) else "no"])
+        else:
+            rows.append([r.name, f"{paper_s:.3f}", "failed", f"{paper_q:.4f}", "", "", ""])
+    sections.append(("Table 4: TMC angle in the pinch posture and computation time", [
+        paragraph(f"Barroso: {config['literature']['barroso_mean_sd'][0]} ± {config['literature']['barroso_mean_sd'][1]} rad "
+                  f"({barroso[0]:.4f} to {barroso[1]:.4f}); Leon: {leon[0]} to {leon[1]} rad. The paper's k-th "
+                  "subject is set beside our k-th recording. handdyn's time covers the whole processing of the "
+                  "recording (reading, angles, smoothing, RNEA, ABA, metrics); the paper's is MotionSolve's."),
+        table(["recording", "paper time [s]", "handdyn time [s]", "paper Q1 [rad]", "handdyn Q1 [rad]",
+               "within Barroso", "within Leon"], rows),
+    ]))
+    failed = [r for r in results if not r.ok]
+    if failed:
+        sections.append(("Recordings that failed", [table(["recording", "error"], [[r.name, r.error] for r in failed])]))
+    for r in ok:
+        sections.append((f"{r.name}", [
+            image(f"{r.name}/index.png", f"{r.name} index"), image(f"{r.name}/thumb.png", f"{r.name} thumb"),
+        ]))
+    sections.append(("About these results", [paragraph(
+        "Angles follow the paper's marker method; each is smoothed (spline p = 0.998, normalised "
+        "abscissa) and normalised to the model's range from the initial pose to the lateral pinch "
+        "posture; middle, ring and small fingers follow the index. Torques by RNEA, simulation by ABA "
+        f"starting {'at rest' if config['dynamics'].get('start') == 'rest' else 'in the expected initial state'}. The shipped sample recordings in data/ are synthetic (data/README.md).", "note")]))
+    write_report(path, "handdyn validation of the lateral pinch model", sections)
+
+
+def find_recordings(data_dir: Path) -> list[Path]:
+    if not data_dir.is_dir():
+        raise InputError("no such folder", path=str(data_dir))
+    files = sorted(p for p in data_dir.iterdir() if p.is_file() and p.suffix.lower() in RECORDING_SUFFIXES)
+    if not files:
+        raise InputError(f"no recordings ({', '.join(RECORDING_SUFFIXES)} files) in this folder", path=str(data_dir))
+    return files
+
+
+def default_output(data_dir: Path) -> Path:
+    """A new folder beside the data: DATA_DIR-validation."""
+    data_dir = data_dir.resolve()
+    return data_dir.parent / f"{data_dir.name}-validation"
+
+
+@dataclass
+class ValidationRun:
+    results: list[RecordingResult] = field(default_factory=list)
+    out: Path | None = None
+
+    @property
+    def failed(self) -> list[RecordingResult]:
+        return [r for r in self.results if not r.ok]
+
+
+def validate(
+    hand: Hand, data_dir: str | Path, out: str | Path | None = None, *, overwrite: bool = False,
+    markers: str | Path | None = None, config_path: str | Path | None = None, max_gap: int | None = None,
+    start: str | None = None, progress=print,
+) -> ValidationRun:
+    """``handdyn validate``: every recording of ``data_dir`` -> ``out`` (see the module docstring)."""
+    data_dir = Path(data_dir)
+    recordings = find_recordings(data_dir)
+    out = check_output_dir(Path(out) if out else default_output(data_dir), overwrite)
+    config = load_config(config_path)
+    if max_gap is not None:
+        config["processing"]["max_gap_frames"] = max_gap
+    if start is not None:
+        config["dynamics"]["start"] = start
+    mapping_path = Path(markers) if markers else data_dir / MAPPING_FILE
+    mapping = load_mapping(mapping_path) if (markers or mapping_path.is_file()) else None
+    run = ValidationRun(out=out)
+    for k, path in enumerate(recordings, 1):
+        result = validate_recording(hand, path, config, mapping)
+        if result.ok:
+            write_recording_outputs(hand, result, out)
+            worst = max((m for m in result.run.metrics if m.joint in MEASURED_JOINTS),
+                        key=lambda m: m.endpoint_difference_percent)
+            progress(f"[{k}/{len(recordings)}] {path.name}: ok in {result.seconds:.2f} s; r min "
+                     f"{min(m.r for m in result.run.metrics):.4f}, end-point max "
+                     f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); TMC in pinch {result.tmc_pinch_rad:.4f} rad")
+        else:
+            progress(f"[{k}/{len(recordings)}] {path.name}: FAILED: {result.error}")
+        run.results.append(result)
+    write_summary(run.results, config, out / "summary.csv")
+    write_folder_report(run.results, config, out / "report.html")
+    return run
+
+
+if __name__ == "__main__":  # pragma: no cover - use `handdyn validate`
+    sys.exit("use: handdyn validate DATA_DIR")

@@ -40,6 +40,22 @@ def plot_expected_vs_obtained(
     return fig
 
 
+def plot_joints(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...], title: str) -> Figure:
+    """One panel per joint: expected (solid) and obtained (dashed) angle in degrees."""
+    fig = Figure(figsize=(4.0 * len(joints), 3.2), layout="constrained")
+    fig.suptitle(title)
+    for k, joint in enumerate(joints):
+        ax = fig.add_subplot(1, len(joints), k + 1)
+        ax.plot(expected.time, np.degrees(expected.column(joint)), color="tab:blue", label="expected")
+        ax.plot(obtained.time, np.degrees(obtained.column(joint)), color="tab:red", linestyle="--", label="obtained")
+        ax.set_title(joint)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("angle [deg]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return fig
+
+
 def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title: str) -> Figure:
     """One panel per digit: joint torques in N mm."""
     fig, axes = _digit_axes(digits, title)

@@ -24,7 +24,7 @@ from handdyn.files import atomic_output, check_output_dir
 from handdyn.hand import Hand
 from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
 from handdyn.markerset import DEFAULT_MAX_GAP, MAPPING_FILE, fill_gaps, find_markers, load_mapping
-from handdyn.plots import plot_expected_vs_obtained, save_figure
+from handdyn.plots import plot_joints, save_figure
 from handdyn.recordings import RECORDING_SUFFIXES, read_recording
 from handdyn.report import image, paragraph, table, write_report
 from handdyn.signals import SmoothingSpline, normalise_to_range
@@ -139,10 +139,9 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path) -> N
     run = result.run
     for digit in ("index", "thumb"):
         save_figure(
-            plot_expected_vs_obtained(
-                run.expected, run.simulation.q, {digit: hand.digits[digit]},
-                f"{result.name}: {digit}, expected (solid) vs obtained (dashed), cf. the paper's "
-                f"Fig. {13 if digit == 'index' else 14}",
+            plot_joints(
+                run.expected, run.simulation.q, hand.digits[digit],
+                f"{result.name}, {digit}: expected vs obtained (cf. the paper's Fig. {13 if digit == 'index' else 14})",
             ),
             folder / f"{digit}.png",
         )
@@ -187,9 +186,15 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
                     ["end-point difference, mean [%]", f"{paper3['difference_mean_percent']:.2f}", f"{np.mean(diffs):.3g}"],
                 ],
             ),
+            paragraph("Correlation coefficient r per recording and joint:"),
             table(
                 ["recording"] + list(MEASURED_JOINTS),
-                [[r.name] + [f"r {m.r:.4f} / {m.endpoint_difference_percent:.3g} %" for m in r.run.metrics
+                [[r.name] + [f"{m.r:.4f}" for m in r.run.metrics if m.joint in MEASURED_JOINTS] for r in ok],
+            ),
+            paragraph("End-point difference [%] per recording and joint:"),
+            table(
+                ["recording"] + list(MEASURED_JOINTS),
+                [[r.name] + [f"{m.endpoint_difference_percent:.3g}" for m in r.run.metrics
                              if m.joint in MEASURED_JOINTS] for r in ok],
             ),
         ]))

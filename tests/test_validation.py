@@ -1,0 +1,111 @@
+"""`handdyn validate`, `angles` and `inspect` on the synthetic sample data and on bad folders."""
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+DATA = ROOT / "data"
+MEASURED = ["thumb_tmc", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def test_sample_data_is_what_its_script_makes(tmp_path):
+    from pipelines.make_sample_data import main
+
+    assert main([str(tmp_path)]) == 0
+    for k in range(1, 7):
+        assert (tmp_path / f"subject{k}.csv").read_bytes() == (DATA / f"subject{k}.csv").read_bytes()
+    assert sum(p.stat().st_size for p in DATA.iterdir()) < 3_000_000
+
+
+def test_validate_the_sample_data(tmp_path):
+    out = tmp_path / "results"
+    done = run("validate", DATA, "--out", out)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("ok in") == 6 and "[6/6]" in done.stdout
+    for k in range(1, 7):
+        folder = out / f"subject{k}"
+        for name in ("angles.csv", "expected.csv", "torques.csv", "simulated.csv", "metrics.csv", "index.png", "thumb.png"):
+            assert (folder / name).stat().st_size > 0, (folder, name)
+        header = (folder / "angles.csv").read_text().splitlines()[0]
+        assert header == "time," + ",".join(MEASURED)
+        with open(folder / "metrics.csv") as handle:
+            assert len(list(csv.DictReader(handle))) == 15
+    with open(out / "summary.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 36 and {r["status"] for r in rows} == {"ok"}
+    for r in rows:  # ABA reproduces the expected motion: the model, not the data, is tested here
+        assert float(r["r"]) >= 0.999 and float(r["endpoint_difference_percent"]) <= 0.5, r
+        assert r["tmc_in_leon_range"] == "True"
+    report = (out / "report.html").read_text()
+    assert 'src="subject3/thumb.png"' in report and "0.9647" in report and "1.342" in report
+
+
+def test_a_bad_recording_does_not_stop_the_others(tmp_path):
+    data = tmp_path / "lab"
+    data.mkdir()
+    shutil.copy(DATA / "subject1.csv", data / "a_good.csv")
+    text = (DATA / "subject2.csv").read_text()
+    (data / "b_no_usp.csv").write_text(text.replace("Hand:USP", "Hand:XYZ"))
+    lines = text.splitlines()
+    header_rows = 7
+    gappy = lines[:header_rows] + [",".join(c if j < 2 or not 20 <= j < 23 else "" for j, c in enumerate(row.split(",")))
+                                   if header_rows + 100 <= i < header_rows + 130 else row for i, row in enumerate(lines[header_rows:], header_rows)]
+    (data / "c_long_gap.csv").write_text("\n".join(gappy) + "\n")
+    (data / "d_not_a_recording.csv").write_text("name,age\nann,3\n")
+    done = run("validate", data)
+    assert done.returncode == 2
+    out = tmp_path / "lab-validation"  # the default: a new folder beside the data
+    assert (out / "a_good" / "simulated.csv").is_file()
+    assert not (out / "b_no_usp").exists() and not (out / "c_long_gap").exists()
+    errors = done.stderr.strip().splitlines()
+    assert len(errors) == 3 and all("Traceback" not in e for e in errors)
+    assert "marker USP not found" in done.stderr
+    assert "marker TMCP is missing for 30 frames" in done.stderr and "more than the 10 allowed" in done.stderr
+    assert "d_not_a_recording.csv: not a recording" in done.stderr
+    with open(out / "summary.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["recording"] for r in rows if r["status"] == "failed"] == ["b_no_usp", "c_long_gap", "d_not_a_recording"]
+    # An existing results folder is not overwritten without --force.
+    again = run("validate", data)
+    assert again.returncode == 2 and "--force" in again.stderr
+
+
+def test_a_mapping_file_beside_the_data_renames_the_labs_labels(tmp_path):
+    data = tmp_path / "lab"
+    data.mkdir()
+    (data / "s.csv").write_text((DATA / "subject4.csv").read_text().replace("Hand:TMCD", "Hand:Thumb_Base_D"))
+    (data / "markers.toml").write_text('[markers]\nTMCD = "thumb_base_d"\n')
+    done = run("angles", data / "s.csv", "--out", tmp_path / "angles.csv")
+    assert done.returncode == 0, done.stderr
+    angles = np.loadtxt(tmp_path / "angles.csv", delimiter=",", skiprows=1)
+    assert angles.shape == (600, 7)
+
+
+def test_inspect_reports_what_a_recording_holds():
+    done = run("inspect", DATA / "subject1.csv", "--json")
+    assert done.returncode == 0, done.stderr
+    info = json.loads(done.stdout)
+    assert set(info) == {"format", "version", "frame_rate", "frames", "units", "markers"}
+    assert info["format"] == "motive-csv" and info["version"] == "1.23" and info["frame_rate"] == 120
+    assert info["frames"] == 600 and info["units"] == "Millimeters" and len(info["markers"]) == 11
+
+
+@pytest.mark.parametrize("command", ["inspect", "angles"])
+def test_bad_recordings_on_the_command_line(tmp_path, command):
+    (tmp_path / "empty.c3d").write_bytes(b"")
+    extra = ["--out", tmp_path / "a.csv"] if command == "angles" else []
+    done = run(command, tmp_path / "empty.c3d", *extra)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "empty.c3d: not a recording" in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "a.csv").exists()

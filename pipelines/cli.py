@@ -270,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     except HanddynError as error:
         print(f"handdyn {args.command}: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # output piped into a pager or `head` that closed early
+        return 0
     except OSError as error:
         print(f"handdyn {args.command}: error: {error.filename or ''}: {error.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -42,7 +42,8 @@ def plot_expected_vs_obtained(
 
 def plot_joints(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...], title: str) -> Figure:
     """One panel per joint: expected (solid) and obtained (dashed) angle in degrees."""
-    fig = Figure(figsize=(4.0 * len(joints), 3.2), layout="constrained")
+    fig = Figure(figsize=(4.0 * len(joints), 3.2))
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.16, top=0.82, wspace=0.3)
     fig.suptitle(title)
     for k, joint in enumerate(joints):
         ax = fig.add_subplot(1, len(joints), k + 1)

@@ -34,6 +34,10 @@ def image(src: str, alt: str) -> str:
     return f'<img src="{html.escape(src)}" alt="{html.escape(alt)}">'
 
 
+def link(href: str, text: str) -> str:
+    return f'<p><a href="{html.escape(href)}">{html.escape(text)}</a></p>'
+
+
 def write_report(path: str | Path, title: str, sections: list[tuple[str, list[str]]]) -> None:
     """Write an HTML page: a title and (heading, [html fragments]) sections, atomically."""
     parts = [

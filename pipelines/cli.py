@@ -195,6 +195,70 @@ def cmd_inspect(args) -> int:
     return 0
 
 
+def _wait_for_interrupt() -> None:
+    """Block until Ctrl-C or SIGTERM (turned into KeyboardInterrupt so that cleanup runs)."""
+    import signal
+    import time
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+    while True:
+        time.sleep(3600)
+
+
+def cmd_view(args) -> int:
+    from handdyn.files import check_writable
+    from handdyn.timeseries import read_csv
+    from handdyn.viewer import HandViewer
+
+    out = check_writable(args.html, args.force) if args.html else None
+    hand = _load_hand(args)
+    if args.posture is not None and args.trajectory is not None:
+        raise InputError("give a TRAJECTORY.csv or --posture, not both")
+    trajectory = overlay = None
+    if args.trajectory is not None:
+        trajectory = read_csv(args.trajectory, "rad", hand.joint_names, 2)
+    elif args.posture is None:
+        from pipelines.verification import expected_kinematics, load_config
+
+        trajectory = expected_kinematics(hand, load_config()["kinematics"])
+    if args.overlay is not None:
+        if trajectory is None:
+            raise InputError("--overlay needs a trajectory to overlay")
+        overlay = read_csv(args.overlay, "rad", hand.joint_names, 2)
+        if not np.allclose(overlay.time, trajectory.time):
+            overlay = _resample(overlay, trajectory.time)
+    viewer = HandViewer(hand, server=out is None, colours=args.colours, frames=args.frames)
+    try:
+        if trajectory is None:
+            viewer.show_posture(hand.posture(args.posture))
+            what = f"posture {args.posture}"
+        else:
+            frames = viewer.animate(trajectory.time, trajectory, overlay=overlay, fps=args.fps)
+            what = f"{frames} frames over {trajectory.time[-1] - trajectory.time[0]:.2f} s"
+        if out is not None:
+            viewer.save_html(out, title=f"handdyn: {what}")
+            print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, plays offline): {what}")
+            return 0
+        print(f"meshcat viewer at {viewer.url()} ({what}); Ctrl-C to stop", flush=True)
+        _wait_for_interrupt()
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        viewer.close()
+    return 0
+
+
+def _resample(series, time):
+    """``series`` linearly resampled at ``time`` (an overlay on the main trajectory's grid)."""
+    from handdyn.timeseries import TimeSeries
+
+    values = np.column_stack([np.interp(time, series.time, series.values[:, j]) for j in range(len(series.names))])
+    return TimeSeries(time, values, series.names, series.unit)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handdyn",
@@ -255,6 +319,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", metavar="RECORDING")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("view", help="meshcat playback of a trajectory or posture (live, or an offline HTML file)")
+    p.add_argument("trajectory", metavar="TRAJECTORY.csv", nargs="?",
+                   help="joint angles [rad] (default: the verification motion)")
+    p.add_argument("--overlay", metavar="OTHER.csv", help="a second trajectory, on a translucent hand")
+    p.add_argument("--posture", help="show a still posture instead (initial, lateral_pinch)")
+    p.add_argument("--html", metavar="FILE", help="write one self-contained HTML file instead of serving")
+    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
+    p.add_argument("--colours", choices=("digits", "urdf"), default="digits")
+    p.add_argument("--frames", action="store_true", help="draw the joint frames")
+    p.add_argument("--force", action="store_true", help="overwrite --html if it exists")
+    p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("info", help="model summary: joints, limits, masses, inertias")
     p.add_argument("--json", action="store_true", help="machine-readable output")

@@ -26,7 +26,8 @@ from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
 from handdyn.markerset import DEFAULT_MAX_GAP, MAPPING_FILE, fill_gaps, find_markers, load_mapping
 from handdyn.plots import plot_joints, save_figure
 from handdyn.recordings import RECORDING_SUFFIXES, read_recording
-from handdyn.report import image, paragraph, table, write_report
+from handdyn.report import image, link, paragraph, table, write_report
+from handdyn.viewer import animation_html
 from handdyn.signals import SmoothingSpline, normalise_to_range
 from handdyn.timeseries import TimeSeries
 from pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
@@ -145,6 +146,8 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path) -> N
             ),
             folder / f"{digit}.png",
         )
+    animation_html(hand, run.expected.time, run.expected, folder / "animation.html", overlay=run.simulation.q,
+                   title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
 
 
 def write_summary(results: list[RecordingResult], config: dict, path: Path) -> None:
@@ -222,6 +225,7 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
     for r in ok:
         sections.append((f"{r.name}", [
             image(f"{r.name}/index.png", f"{r.name} index"), image(f"{r.name}/thumb.png", f"{r.name} thumb"),
+            link(f"{r.name}/animation.html", "3D animation: expected (opaque) and simulated (translucent) hands"),
         ]))
     sections.append(("About these results", [paragraph(
         "Angles follow the paper's marker method; each is smoothed (spline p = 0.998, normalised "

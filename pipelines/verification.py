@@ -22,7 +22,8 @@ from handdyn.errors import InputError
 from handdyn.files import check_output_dir
 from handdyn.hand import Hand
 from handdyn.plots import plot_expected_vs_obtained, plot_torques, save_figure
-from handdyn.report import image, paragraph, table, write_report
+from handdyn.report import image, link, paragraph, table, write_report
+from handdyn.viewer import animation_html
 from handdyn.signals import SmoothingSpline, normalise_to_range, sigmoid
 from handdyn.timeseries import TimeSeries
 from pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
@@ -96,6 +97,8 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> l
     )
     save_figure(plot_torques(result.torques, hand.digits, "RNEA joint torques of the verification"),
                 out / "torques.png")
+    animation_html(hand, result.expected.time, result.expected, out / "animation.html",
+                   overlay=result.simulation.q, title="handdyn verification: expected (solid) vs simulated (translucent)")
     paper = config.get("paper", {}).get("table2", {})
     diffs = [m.endpoint_difference_percent for m in result.metrics]
     rs = [m.r for m in result.metrics]
@@ -116,7 +119,10 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> l
                     _table2_rows(result, paper),
                 ),
             ]),
-            ("Joint angles", [image("angles.png", "expected vs simulated angles")]),
+            ("Joint angles", [
+                image("angles.png", "expected vs simulated angles"),
+                link("animation.html", "3D animation: expected (opaque) and simulated (translucent) hands"),
+            ]),
             ("Joint torques", [image("torques.png", "RNEA torques")]),
             ("Run", [
                 table(["step", "seconds"], [[k, f"{v:.3f}"] for k, v in result.seconds.items()]),
@@ -134,7 +140,7 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> l
             ]),
         ],
     )
-    return files + [out / n for n in ("angles.png", "torques.png", "report.html")]
+    return files + [out / n for n in ("angles.png", "torques.png", "animation.html", "report.html")]
 
 
 def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: str | Path | None = None):

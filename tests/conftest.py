@@ -23,3 +23,34 @@ def hand():
     import handdyn
 
     return handdyn.load_hand()
+
+
+CHROMIUM_FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--hide-scrollbars",
+]
+ARTIFACTS = ROOT / "test-artifacts"
+
+
+def chromium():
+    """Path of Debian's chromium, or skip (CI installs it: .ci/run)."""
+    import shutil
+
+    path = shutil.which("chromium") or shutil.which("chromium-browser")
+    if path is None:
+        pytest.skip("headless Chromium not found: install Debian's 'chromium' package to run the browser tests")
+    return path
+
+
+def screenshot(url: str, png: Path, tmp_path: Path, size=(1000, 700), budget_ms=5000) -> Path:
+    """Open ``url`` in headless Chromium, let it run ``budget_ms`` of virtual time, save a PNG."""
+    import subprocess
+
+    done = subprocess.run(
+        [chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'chromium-profile'}",
+         f"--window-size={size[0]},{size[1]}", f"--virtual-time-budget={budget_ms}", f"--screenshot={png}", url],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert png.is_file(), done.stderr[-2000:]
+    return png

@@ -1,0 +1,330 @@
+"""See the hand: meshcat scenes and animations, live in a browser or as one offline HTML file.
+
+The hand is drawn from the URDF's visual geometry by Pinocchio's ``MeshcatVisualizer``, one
+colour per digit (or the URDF's bone and soft-tissue colours). A trajectory becomes a meshcat
+animation (play, pause and scrub with the meshcat controls); a second trajectory can be overlaid
+as a translucent hand (expected vs simulated).
+
+Two ways to show a scene:
+
+* :class:`HandViewer` with ``server=True`` starts meshcat's server and shows the scene live at
+  its URL (``handdyn view``);
+* with ``server=False`` (the default) the scene is recorded in memory and written as one
+  self-contained HTML file, meshcat's JavaScript inline, that plays offline
+  (``handdyn view --html``, the animations of ``verify`` and ``validate``, notebooks).
+"""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import html
+import io
+from pathlib import Path
+
+import meshcat
+import meshcat.geometry as mg
+import meshcat.transformations as tf
+import numpy as np
+import pinocchio as pin
+import msgpack
+import umsgpack
+from meshcat.animation import Animation, AnimationClip, AnimationTrack
+from meshcat.servers.tree import SceneTree, find_node, walk
+from pinocchio.visualize import MeshcatVisualizer
+from scipy.spatial.transform import Rotation
+
+from handdyn.errors import InputError
+from handdyn.files import atomic_write_text
+from handdyn.hand import Hand
+from handdyn.timeseries import TimeSeries
+
+#: One colour per digit (RGBA), chosen to stay distinct for colour-blind viewers (Okabe-Ito).
+DIGIT_COLOURS = {
+    "thumb": (0.90, 0.62, 0.00, 1.0),
+    "index": (0.00, 0.45, 0.70, 1.0),
+    "middle": (0.00, 0.62, 0.45, 1.0),
+    "ring": (0.80, 0.47, 0.65, 1.0),
+    "small": (0.84, 0.37, 0.00, 1.0),
+}
+BONE_COLOUR = (0.85, 0.82, 0.74, 1.0)
+PALM_COLOUR = (0.87, 0.67, 0.55, 0.6)
+DEFAULT_FPS = 30
+OVERLAY_OPACITY = 0.35
+#: The point of the palm frame put at the scene's centre (meshcat's camera orbits the origin) [m],
+#: and the camera's place relative to it: the radial side, where the pinch is, distal and palmar.
+SCENE_CENTRE = (0.075, -0.01, 0.01)
+CAMERA_OFFSET = (0.035, -0.115, 0.075)
+
+
+def _ext(obj):
+    if isinstance(obj, umsgpack.Ext):  # meshcat's typed arrays
+        return msgpack.ExtType(obj.type, obj.data)
+    raise TypeError(f"cannot pack {type(obj).__name__}")
+
+
+def _pack(data) -> bytes:
+    """msgpack as meshcat's viewer reads it, with the C packer (meshcat's own is pure Python);
+    floats as float32, which the viewer uses anyway, halving the animation's size."""
+    return msgpack.packb(data, default=_ext, use_single_float=True)
+
+
+class SceneRecorder:
+    """Stands in for meshcat's server: keeps the scene tree in memory and writes static HTML."""
+
+    def __init__(self):
+        self.tree = SceneTree()
+
+    def send(self, command) -> None:
+        data = command.lower()
+        path = [p for p in data["path"].split("/") if p]
+        packed = _pack(data)
+        kind = data["type"]
+        if kind == "delete":
+            if path:
+                parent = find_node(self.tree, path[:-1])
+                parent.pop(path[-1], None)
+            else:
+                self.tree = SceneTree()
+            return
+        node = find_node(self.tree, path)
+        if kind == "set_object":
+            node.object, node.properties = packed, []
+        elif kind == "set_transform":
+            node.transform = packed
+        elif kind == "set_property":
+            node.properties.append(packed)
+        elif kind == "set_animation":
+            node.animation = packed
+
+    def static_html(self, title: str = "handdyn") -> str:
+        """One HTML page that rebuilds the scene: meshcat's viewer script and the commands inline."""
+        commands = []
+        for node in walk(self.tree):
+            for packed in [node.object, *node.properties, node.transform, node.animation]:
+                if packed is not None:
+                    commands.append(base64.b64encode(packed).decode("ascii"))
+        viewer_js = (Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js").read_text()
+        return _PAGE.format(
+            title=html.escape(title), viewer_js=viewer_js,
+            commands=",\n".join(f'"{c}"' for c in commands),
+        )
+
+
+_PAGE = """<!DOCTYPE html>
+<html lang="en">
+<head><meta charset="utf-8"><title>{title}</title>
+<style>body {{ margin: 0; }} #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<script>{viewer_js}</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+var commands = [{commands}];
+for (const c of commands) {{
+  viewer.handle_command_bytearray(Uint8Array.from(atob(c), ch => ch.charCodeAt(0)));
+}}
+document.body.dataset.sceneReady = "true";
+</script>
+</body>
+</html>
+"""
+
+
+def _digit_of(hand: Hand, joint_id: int) -> str | None:
+    if joint_id == 0:
+        return None
+    name = hand.model.names[joint_id]
+    return next((d for d, joints in hand.digits.items() if name in joints), None)
+
+
+def coloured_visual_model(hand: Hand, colours: str = "digits", opacity: float = 1.0) -> pin.GeometryModel:
+    """A copy of the hand's visual model with readable colours.
+
+    ``digits``: one colour per digit, joint spheres darker, fixed bones bone-coloured;
+    ``urdf``: the URDF's own colours (bone and soft tissue).
+    """
+    if colours not in ("digits", "urdf"):
+        raise InputError(f"unknown colours '{colours}': expected 'digits' or 'urdf'")
+    visual = hand.visual_model.copy()
+    for geometry in visual.geometryObjects:
+        if colours == "digits":
+            digit = _digit_of(hand, geometry.parentJoint)
+            if digit is None:
+                rgba = PALM_COLOUR if geometry.name.startswith("palm") else BONE_COLOUR
+            else:
+                rgba = DIGIT_COLOURS[digit]
+                if type(geometry.geometry).__name__ == "Sphere":  # joints: a darker shade
+                    rgba = tuple(0.6 * c for c in rgba[:3]) + (1.0,)
+        else:
+            rgba = tuple(geometry.meshColor)
+        rgba = np.array(rgba, dtype=float)
+        rgba[3] *= opacity
+        geometry.meshColor = rgba
+    return visual
+
+
+class HandViewer:
+    """A meshcat scene of one or two hands.
+
+    Args:
+        hand: The hand model.
+        server: Start meshcat's server and show the scene live (True), or record it for static
+            HTML (False).
+        colours: ``digits`` or ``urdf`` (see :func:`coloured_visual_model`).
+        frames: Draw the joint frames (x red, y green, z blue, 1 cm).
+    """
+
+    def __init__(self, hand: Hand, *, server: bool = False, colours: str = "digits", frames: bool = False):
+        self.hand = hand
+        self.server = server
+        self.recorder = None if server else SceneRecorder()
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL itself
+            self.vis = meshcat.Visualizer() if server else meshcat.Visualizer(window=self.recorder)
+        self.colours = colours
+        self.frames = frames
+        self.hands: dict[str, MeshcatVisualizer] = {}
+        self._setup_scene()
+        self.add_hand("hand")
+
+    # --- scene ---------------------------------------------------------------------------------
+
+    def _setup_scene(self) -> None:
+        self.vis["/Grid"].set_property("visible", False)
+        self.vis["/Axes"].set_property("visible", False)
+        self.vis["/Background"].set_property("top_color", [0.97, 0.97, 0.97])
+        self.vis["/Background"].set_property("bottom_color", [0.80, 0.84, 0.88])
+        self.set_camera(CAMERA_OFFSET)
+
+    def set_camera(self, offset) -> None:
+        """Put the camera at ``offset`` [m] from the scene centre (palm frame axes, z palmar)."""
+        dx, dy, dz = offset
+        # The camera node is turned to three.js's y-up convention: (x, y, z) -> (x, z, -y).
+        self.vis["/Cameras/default/rotated/<object>"].set_property("position", [dx, dz, -dy])
+
+    def add_hand(self, name: str, opacity: float = 1.0) -> MeshcatVisualizer:
+        """Add a hand to the scene (e.g. a translucent one for an overlay)."""
+        visual = coloured_visual_model(self.hand, self.colours, opacity)
+        viz = MeshcatVisualizer(self.hand.model, None, visual)
+        viz.initViewer(viewer=self.vis)
+        viz.loadViewerModel(rootNodeName=name)
+        self.vis[name].set_transform(tf.translation_matrix(-np.asarray(SCENE_CENTRE)))
+        if self.frames:
+            joint_frames = [self.hand.model.getFrameId(n) for n in self.hand.joint_names]
+            viz.displayFrames(True, frame_ids=joint_frames, axis_length=0.01, axis_width=2)
+        self.hands[name] = viz
+        viz.display(np.zeros(self.hand.nq))
+        return viz
+
+    def show_posture(self, q: np.ndarray, name: str = "hand") -> None:
+        """Put a hand in the posture q [rad]."""
+        self.hands[name].display(np.asarray(q, dtype=float))
+
+    # --- animation -----------------------------------------------------------------------------
+
+    def _node_poses(self, viz: MeshcatVisualizer, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Positions (F, 3) and rotations (F, 3, 3) of every moving viewer node over F postures."""
+        names, geometry_ids = [], []
+        for k, geometry in enumerate(viz.visual_model.geometryObjects):
+            if geometry.parentJoint != 0:  # the fixed base does not move
+                names.append(viz.getViewerNodeName(geometry, pin.GeometryType.VISUAL))
+                geometry_ids.append(k)
+        frame_ids = list(viz.frame_ids) if self.frames else []
+        names += [f"{viz.viewerFramesGroupName}/{viz.model.frames[fid].name}" for fid in frame_ids]
+        positions = np.empty((len(names), q.shape[0], 3))
+        rotations = np.empty((len(names), q.shape[0], 3, 3))
+        for f, qf in enumerate(q):
+            pin.forwardKinematics(viz.model, viz.data, qf)
+            pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
+            placements = [viz.visual_data.oMg[k] for k in geometry_ids]
+            if frame_ids:
+                pin.updateFramePlacements(viz.model, viz.data)
+                placements += [viz.data.oMf[fid] for fid in frame_ids]
+            for n, placement in enumerate(placements):
+                positions[n, f] = placement.translation
+                rotations[n, f] = placement.rotation
+        return {name: (positions[n], rotations[n]) for n, name in enumerate(names)}
+
+    def animate(self, time, q, overlay=None, fps: float = DEFAULT_FPS, loop: bool = True) -> int:
+        """Play the trajectory q(t) (and an ``overlay`` trajectory on a translucent hand).
+
+        ``q`` and ``overlay``: (N, nq) arrays in [rad] or TimeSeries (absent joints at 0), at the
+        times ``time`` [s]. The motion is resampled at ``fps`` frames per second of real time.
+        Returns the number of animation frames.
+        """
+        time = np.asarray(time, dtype=float)
+        tracks = {"hand": self._as_matrix(q)}
+        if overlay is not None:
+            if "overlay" not in self.hands:
+                self.add_hand("overlay", OVERLAY_OPACITY)
+            tracks["overlay"] = self._as_matrix(overlay)
+        n_frames = max(2, int(np.floor((time[-1] - time[0]) * fps)) + 1)
+        frame_times = time[0] + np.arange(n_frames) / fps
+        frames = list(range(n_frames))
+        animation = Animation(default_framerate=fps)
+        for name, matrix in tracks.items():
+            resampled = np.column_stack([np.interp(frame_times, time, matrix[:, j]) for j in range(matrix.shape[1])])
+            viz = self.hands[name]
+            for path, (positions, rotations) in self._node_poses(viz, resampled).items():
+                quaternions = Rotation.from_matrix(rotations).as_quat()  # x, y, z, w: three.js order
+                animation.clips[self.vis[path].path] = AnimationClip(
+                    tracks={
+                        "position": AnimationTrack("position", "vector3", frames, positions.tolist()),
+                        "quaternion": AnimationTrack("quaternion", "quaternion", frames, quaternions.tolist()),
+                    },
+                    fps=fps,
+                )
+            viz.display(resampled[0])
+        self.vis.set_animation(animation, play=True, repetitions=1000 if loop else 1)
+        return n_frames
+
+    def _as_matrix(self, q) -> np.ndarray:
+        if isinstance(q, TimeSeries):
+            return q.select(self.hand.joint_names)
+        matrix = np.asarray(q, dtype=float)
+        if matrix.ndim != 2 or matrix.shape[1] != self.hand.nq:
+            raise InputError(f"trajectory must have shape (N, {self.hand.nq}), got {matrix.shape}")
+        return matrix
+
+    # --- output --------------------------------------------------------------------------------
+
+    def url(self) -> str:
+        """The live viewer's address (server=True only)."""
+        if not self.server:
+            raise InputError("this viewer records a static scene; create it with server=True for a URL")
+        return self.vis.url()
+
+    def html(self, title: str = "handdyn") -> str:
+        """The scene as one self-contained HTML page (offline: no network access needed)."""
+        if self.recorder is None:
+            return self.vis.static_html()
+        return self.recorder.static_html(title)
+
+    def save_html(self, path: str | Path, title: str = "handdyn") -> Path:
+        """Write the self-contained HTML page atomically."""
+        atomic_write_text(path, self.html(title))
+        return Path(path)
+
+    def notebook(self, height: int = 480):
+        """Show the scene inline in a Jupyter notebook (an iframe holding the static page)."""
+        from IPython.display import HTML
+
+        source = html.escape(self.html(), quote=True)
+        return HTML(f'<div><iframe srcdoc="{source}" style="width: 100%; height: {height}px; border: none"></iframe></div>')
+
+    def close(self) -> None:
+        """Stop the meshcat server if this viewer started one."""
+        if self.server:
+            process = getattr(self.vis.window, "server_proc", None)
+            if process is not None and process.poll() is None:
+                process.kill()
+                process.wait()
+
+
+def animation_html(hand: Hand, time, q, path: str | Path, overlay=None, title: str = "handdyn") -> Path:
+    """Write an offline HTML animation of q(t) (with an optional translucent overlay)."""
+    viewer = HandViewer(hand)
+    viewer.animate(time, q, overlay=overlay)
+    return viewer.save_html(path, title)
+

@@ -1,0 +1,24 @@
+"""Every notebook runs top to bottom, headless (they are committed without outputs)."""
+
+import time
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+from conftest import ROOT
+
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+
+
+def test_there_are_the_three_notebooks():
+    assert [p.name for p in NOTEBOOKS] == ["01_model_tour.ipynb", "02_verification.ipynb", "03_validation.ipynb"]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_notebook_runs(path):
+    book = nbformat.read(path, as_version=4)
+    assert all(not cell.get("outputs") for cell in book.cells if cell.cell_type == "code"), "commit without outputs"
+    start = time.perf_counter()
+    NotebookClient(book, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}).execute()
+    assert time.perf_counter() - start < 60

@@ -1,0 +1,119 @@
+"""The hand in the browser: offline HTML animations and the live meshcat server, checked in
+headless Chromium (the screenshots are kept in test-artifacts/)."""
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from conftest import ARTIFACTS, screenshot
+from handdyn.viewer import DIGIT_COLOURS, HandViewer
+
+MB = 1_000_000
+
+
+def digit_pixels(png):
+    """For each digit: how many pixels have its colour's hue (any shading), and where they are."""
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=float)
+    norm = np.linalg.norm(rgb, axis=2) + 1e-9
+    found = {}
+    for digit, colour in DIGIT_COLOURS.items():
+        c = np.array(colour[:3]) / np.linalg.norm(colour[:3])
+        mask = (np.einsum("ijk,k->ij", rgb, c) / norm > 0.995) & (norm > 60)
+        found[digit] = mask
+    return rgb, found
+
+
+def assert_hand_drawn(png, min_digits=4, min_pixels=150):
+    rgb, found = digit_pixels(png)
+    assert rgb.std() > 10, "blank image"
+    drawn = {d: int(m.sum()) for d, m in found.items() if m.sum() >= min_pixels}
+    assert len(drawn) >= min_digits, {d: int(m.sum()) for d, m in found.items()}
+    rows, cols = np.nonzero(np.any(np.stack(list(found.values())), axis=0))
+    h, w = rgb.shape[:2]
+    # The hand is where the camera looks: around the middle of the picture.
+    assert 0.2 * h < rows.mean() < 0.8 * h and 0.2 * w < cols.mean() < 0.8 * w
+    return drawn
+
+
+def test_offline_animation_of_the_verification_motion(hand, tmp_path):
+    from pipelines.verification import expected_kinematics, load_config
+
+    expected = expected_kinematics(hand, load_config()["kinematics"])
+    viewer = HandViewer(hand)
+    frames = viewer.animate(expected.time, expected)
+    assert frames == 312  # 10.37 s at 30 frames per second
+    page = viewer.save_html(tmp_path / "verification.html")
+    text = page.read_text()
+    assert page.stat().st_size < 10 * MB
+    assert not re.search(r"<script[^>]+src=|<link[^>]+href=|https?://", _outside_viewer_js(text))  # offline
+    ARTIFACTS.mkdir(exist_ok=True)
+    png = screenshot(page.as_uri(), ARTIFACTS / "verification_animation.png", tmp_path)
+    assert_hand_drawn(png)
+
+
+def _outside_viewer_js(text):
+    """The page without meshcat's inline script (whose licence comments mention URLs)."""
+    start = text.index("<script>")
+    end = text.index("</script>", start)
+    return text[:start] + text[end:]
+
+
+def test_the_pinch_posture_and_an_overlay_are_drawn(hand, tmp_path):
+    viewer = HandViewer(hand, frames=True)
+    viewer.show_posture(hand.posture("lateral_pinch"))
+    png = screenshot(viewer.save_html(tmp_path / "pinch.html").as_uri(), ARTIFACTS / "lateral_pinch.png", tmp_path)
+    drawn = assert_hand_drawn(png)
+    assert "thumb" in drawn and "index" in drawn
+    t = np.linspace(0, 1, 11)
+    q = np.outer(t, hand.posture("lateral_pinch"))
+    overlay = HandViewer(hand)
+    overlay.animate(t, q, overlay=0.8 * q)
+    tree = overlay.recorder.tree["meshcat"]
+    assert set(tree["overlay"]["visuals"]) == set(tree["hand"]["visuals"])  # a second, whole hand
+    assert tree["hand"]["visuals"]["index_distal_0"].animation is None  # one animation, at the root
+    assert len(overlay.html()) > len(HandViewer(hand).html())
+
+
+def test_handdyn_view_serves_a_page_the_browser_loads_and_stops_cleanly(tmp_path):
+    before = set(_meshcat_servers())
+    process = subprocess.Popen(
+        [sys.executable, "-m", "pipelines.cli", "view", "--posture", "lateral_pinch"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )
+    try:
+        line = process.stdout.readline()
+        url = re.search(r"(http://\S+)", line)
+        assert url, line + process.stderr.read()
+        png = screenshot(url.group(1), ARTIFACTS / "live_view.png", tmp_path, budget_ms=8000)
+        assert_hand_drawn(png, min_digits=3)
+    finally:
+        process.send_signal(signal.SIGTERM)
+        process.wait(timeout=20)
+    deadline = time.time() + 10
+    while set(_meshcat_servers()) - before and time.time() < deadline:
+        time.sleep(0.2)
+    assert not set(_meshcat_servers()) - before, "the meshcat server was left running"
+    assert process.returncode == 0
+
+
+def _meshcat_servers():
+    out = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
+    return [line.split()[0] for line in out.splitlines() if "meshcat.servers.zmqserver" in line]
+
+
+def test_view_html_from_the_command_line(tmp_path):
+    out = tmp_path / "pinch.html"
+    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "view", "--posture", "lateral_pinch", "--html", out],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "plays offline" in done.stdout and out.stat().st_size > 100_000
+    again = subprocess.run([sys.executable, "-m", "pipelines.cli", "view", "--html", out], capture_output=True, text=True)
+    assert again.returncode == 2 and "--force" in again.stderr

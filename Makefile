@@ -33,7 +33,8 @@ clean:
 
 # Benchmarks run on demand, not in CI.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_verification.py
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	$(BIN)/python benchmarks/bench_dynamics.py
 
 verify: $(STAMP)
 	$(BIN)/handdyn verify --out out/verification --force

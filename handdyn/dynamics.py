@@ -70,7 +70,7 @@ def joint_derivatives(time: np.ndarray, q: np.ndarray, scheme: str = "spline"):
     """
     if scheme == "spline":
         spline = make_interp_spline(time, q, k=SPLINE_DEGREE, axis=0)
-        return spline.derivative(1)(time), spline.derivative(2)(time)
+        return spline(time, nu=1), spline(time, nu=2)
     if scheme == "central":
         v = np.gradient(q, time, axis=0, edge_order=2)
         h = np.diff(time)[:, None]
@@ -172,23 +172,39 @@ def _check_state(time: float, q: np.ndarray, v: np.ndarray, names) -> None:
         raise SimulationError(f"simulation diverged: {joint} is not finite at t = {time:g} s")
 
 
-def _rk4(model, data, time, q0, v0, torque, substeps, names):
-    """Classical RK4 over each sample interval split into ``substeps`` equal steps."""
-    edges = np.concatenate(
-        [np.linspace(time[k], time[k + 1], substeps + 1)[:-1] for k in range(time.size - 1)]
-        + [time[-1:]]
-    )
-    mids = 0.5 * (edges[:-1] + edges[1:])
-    tau_edges, tau_mids = torque(edges), torque(mids)
-    n_out = time.size
-    q_out, v_out = np.empty((n_out, q0.size)), np.empty((n_out, v0.size))
+def _hermite(edges, y, dy, time):
+    """Cubic Hermite interpolation of knots (edges, y, dy) at ``time`` (all inside [edges])."""
+    k = np.clip(np.searchsorted(edges, time, side="right") - 1, 0, edges.size - 2)
+    h = (edges[k + 1] - edges[k])[:, None]
+    s = (time[:, None] - edges[k][:, None]) / h
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * y[k] + (s3 - 2 * s2 + s) * h * dy[k]
+            + (-2 * s3 + 3 * s2) * y[k + 1] + (s3 - s2) * h * dy[k + 1])
+
+
+def _rk4(model, data, time, q0, v0, torque, substeps, stride, names):
+    """Classical RK4: ``substeps`` equal steps per sample interval, or one step per ``stride``
+    sample intervals (the samples in between by cubic Hermite interpolation, O(h^4) like RK4)."""
+    if stride > 1:
+        knots = np.arange(0, time.size, stride)
+        if knots[-1] != time.size - 1:
+            knots = np.append(knots, time.size - 1)
+        edges = time[knots]
+    else:
+        edges = np.concatenate(
+            [np.linspace(time[k], time[k + 1], substeps + 1)[:-1] for k in range(time.size - 1)] + [time[-1:]]
+        )
+    steps = edges.size - 1
+    h_all = np.diff(edges)
+    tau_edges, tau_mids = torque(edges), torque(edges[:-1] + 0.5 * h_all)
+    q_edge, v_edge, a_edge = (np.empty((edges.size, q0.size)) for _ in range(3))
     q, v = q0.copy(), v0.copy()
-    q_out[0], v_out[0] = q, v
     aba = pin.aba
-    for step in range(edges.size - 1):
-        h = edges[step + 1] - edges[step]
+    for step in range(steps):
+        h = h_all[step]
         half = 0.5 * h
         a1 = aba(model, data, q, v, tau_edges[step])
+        q_edge[step], v_edge[step], a_edge[step] = q, v, a1
         v2 = v + half * a1
         a2 = aba(model, data, q + half * v, v2, tau_mids[step])
         v3 = v + half * a2
@@ -197,11 +213,19 @@ def _rk4(model, data, time, q0, v0, torque, substeps, names):
         a4 = aba(model, data, q + h * v3, v4, tau_edges[step + 1])
         q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        if (step + 1) % substeps == 0:
-            k = (step + 1) // substeps
+        if step % 256 == 255:  # NaN propagates: checking now and then catches divergence
             _check_state(edges[step + 1], q, v, names)
-            q_out[k], v_out[k] = q, v
-    return q_out, v_out, 4 * (edges.size - 1)
+    _check_state(edges[-1], q, v, names)
+    q_edge[-1], v_edge[-1] = q, v
+    evaluations = 4 * steps
+    if stride == 1 and substeps == 1:
+        return q_edge, v_edge, evaluations
+    if stride == 1:
+        return q_edge[::substeps], v_edge[::substeps], evaluations
+    a_edge[-1] = aba(model, data, q, v, tau_edges[-1])
+    q_out, v_out = _hermite(edges, q_edge, v_edge, time), _hermite(edges, v_edge, a_edge, time)
+    q_out[knots], v_out[knots] = q_edge, v_edge  # exact at the steps
+    return q_out, v_out, evaluations + 1
 
 
 def _adaptive(model, data, time, q0, v0, torque, rtol, atol, names):
@@ -232,6 +256,7 @@ def simulate(
     integrator: str = "rk4",
     interpolation: str = "akima",
     substeps: int = 1,
+    stride: int = 1,
     rtol: float = 1e-10,
     atol: float = 1e-12,
 ) -> SimulationResult:
@@ -244,8 +269,8 @@ def simulate(
         q0: Initial angles in [rad] (default: q = 0, the initial pose).
         v0: Initial velocities in [rad/s] (default: rest).
         gravity: As in :func:`inverse_dynamics`; off by default (the paper).
-        integrator: ``rk4`` (fixed step: the sample interval / substeps) or ``adaptive``
-            (SciPy DOP853 with ``rtol`` and ``atol``).
+        integrator: ``rk4`` (fixed step: the sample interval / ``substeps``, or ``stride``
+            sample intervals) or ``adaptive`` (SciPy DOP853 with ``rtol`` and ``atol``).
         interpolation: Torque between samples: ``akima`` or ``linear``.
 
     Returns:
@@ -266,9 +291,9 @@ def simulate(
     model = hand.model_with_gravity(gravity)
     data = model.createData()
     if integrator == "rk4":
-        if int(substeps) < 1:
-            raise InputError(f"substeps must be a positive integer, got {substeps}")
-        q, v, evaluations = _rk4(model, data, time, q0, v0, torque, int(substeps), hand.joint_names)
+        if int(substeps) < 1 or int(stride) < 1 or (int(substeps) > 1 and int(stride) > 1):
+            raise InputError(f"substeps ({substeps}) and stride ({stride}) must be positive integers, one of them 1")
+        q, v, evaluations = _rk4(model, data, time, q0, v0, torque, int(substeps), int(stride), hand.joint_names)
     elif integrator == "adaptive":
         q, v, evaluations = _adaptive(model, data, time, q0, v0, torque, rtol, atol, hand.joint_names)
     else:

@@ -89,7 +89,7 @@ def cmd_simulate(args) -> int:
     result = simulate(
         hand, torques.time, torques, _initial_state(hand, args.q0, "--q0"),
         _initial_state(hand, args.v0, "--v0"), gravity=args.gravity, integrator=args.integrator,
-        interpolation=args.interpolation, substeps=args.substeps,
+        interpolation=args.interpolation, substeps=args.substeps, stride=args.stride,
     )
     result.q.write_csv(out)
     print(
@@ -155,7 +155,8 @@ def cmd_validate(args) -> int:
     hand = _load_hand(args)
     run = validate(
         hand, args.data_dir, args.out, overwrite=args.force, markers=args.markers,
-        config_path=args.config, max_gap=args.max_gap, start=args.start,
+        config_path=args.config, max_gap=args.max_gap, start=args.start, jobs=args.jobs,
+        scheduler=args.scheduler,
     )
     ok = len(run.results) - len(run.failed)
     print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
@@ -291,6 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--integrator", choices=INTEGRATORS, default="rk4")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default="akima")
     p.add_argument("--substeps", type=int, default=1, help="RK4 steps per torque sample interval")
+    p.add_argument("--stride", type=int, default=1, help="torque sample intervals per RK4 step (faster, coarser)")
     p.add_argument("--gravity", action="store_true", help="gravity on (-9.81 m/s^2 along -z of the palm frame)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_simulate)
@@ -303,6 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-gap", type=int, help="longest occlusion filled, in frames (default: 10)")
     p.add_argument("--start", choices=("expected", "rest"),
                    help="simulation start: the expected initial state (default) or rest, as the paper")
+    p.add_argument("--jobs", type=int, help="recordings processed in parallel (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--force", action="store_true", help="overwrite results in a non-empty --out")
     p.set_defaults(func=cmd_validate)
 

@@ -11,6 +11,7 @@ simulation from rest, and the paper's metrics. Recordings that fail are reported
 from __future__ import annotations
 
 import csv
+import os
 import sys
 import time as clock
 from dataclasses import dataclass, field
@@ -260,12 +261,67 @@ class ValidationRun:
         return [r for r in self.results if not r.ok]
 
 
+_WORKER_HAND: dict = {}
+
+
+def _worker_hand(urdf: str | None) -> Hand:
+    """The hand of this process (loaded once per worker process)."""
+    if urdf not in _WORKER_HAND:
+        from handdyn.hand import load_hand
+
+        _WORKER_HAND[urdf] = load_hand(urdf)
+    return _WORKER_HAND[urdf]
+
+
+def process_recording(task: tuple) -> RecordingResult:
+    """One recording, computed and its files written: the unit of work of every scheduler."""
+    urdf, path, config, mapping, out = task
+    hand = _worker_hand(urdf)
+    result = validate_recording(hand, Path(path), config, mapping)
+    if result.ok:
+        write_recording_outputs(hand, result, Path(out))
+    return result
+
+
+def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
+    """Yield results as they complete: in this process, in local processes, or on a Dask cluster."""
+    if scheduler:
+        try:
+            from dask.distributed import Client, as_completed
+        except ImportError:
+            raise InputError("--scheduler needs dask.distributed: pip install 'handdyn[cluster]'") from None
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as error:
+            raise InputError(f"cannot reach the Dask scheduler at {scheduler} ({error})") from None
+        with client:
+            futures = client.map(process_recording, tasks, pure=False)
+            for future in as_completed(futures):
+                yield future.result()
+        return
+    if jobs <= 1 or len(tasks) <= 1:
+        for task in tasks:
+            yield process_recording(task)
+        return
+    from concurrent.futures import ProcessPoolExecutor, as_completed as completed
+
+    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+        for future in completed([pool.submit(process_recording, task) for task in tasks]):
+            yield future.result()
+
+
 def validate(
     hand: Hand, data_dir: str | Path, out: str | Path | None = None, *, overwrite: bool = False,
     markers: str | Path | None = None, config_path: str | Path | None = None, max_gap: int | None = None,
-    start: str | None = None, progress=print,
+    start: str | None = None, jobs: int | None = None, scheduler: str | None = None, progress=print,
 ) -> ValidationRun:
-    """``handdyn validate``: every recording of ``data_dir`` -> ``out`` (see the module docstring)."""
+    """``handdyn validate``: every recording of ``data_dir`` -> ``out`` (see the module docstring).
+
+    ``jobs``: local worker processes (default: all cores); ``scheduler``: the address of a Dask
+    scheduler to run the recordings on instead. Every way gives the same files.
+    """
+    from tqdm import tqdm
+
     data_dir = Path(data_dir)
     recordings = find_recordings(data_dir)
     out = check_output_dir(Path(out) if out else default_output(data_dir), overwrite)
@@ -276,19 +332,26 @@ def validate(
         config["dynamics"]["start"] = start
     mapping_path = Path(markers) if markers else data_dir / MAPPING_FILE
     mapping = load_mapping(mapping_path) if (markers or mapping_path.is_file()) else None
-    run = ValidationRun(out=out)
-    for k, path in enumerate(recordings, 1):
-        result = validate_recording(hand, path, config, mapping)
+    urdf = str(hand.urdf_path)
+    tasks = [(urdf, str(path), config, mapping, str(out)) for path in recordings]
+    jobs = jobs or os.cpu_count() or 1
+    by_path = {}
+    bar = tqdm(total=len(tasks), unit="recording", disable=None, file=sys.stderr, leave=False)
+    for k, result in enumerate(_run_tasks(tasks, jobs, scheduler), 1):
+        by_path[result.path] = result
+        bar.update()
         if result.ok:
-            write_recording_outputs(hand, result, out)
             worst = max((m for m in result.run.metrics if m.joint in MEASURED_JOINTS),
                         key=lambda m: m.endpoint_difference_percent)
-            progress(f"[{k}/{len(recordings)}] {path.name}: ok in {result.seconds:.2f} s; r min "
-                     f"{min(m.r for m in result.run.metrics):.4f}, end-point max "
-                     f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); TMC in pinch {result.tmc_pinch_rad:.4f} rad")
+            line = (f"[{k}/{len(tasks)}] {result.path.name}: ok in {result.seconds:.2f} s; r min "
+                    f"{min(m.r for m in result.run.metrics):.4f}, end-point max "
+                    f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); TMC in pinch {result.tmc_pinch_rad:.4f} rad")
         else:
-            progress(f"[{k}/{len(recordings)}] {path.name}: FAILED: {result.error}")
-        run.results.append(result)
+            line = f"[{k}/{len(tasks)}] {result.path.name}: FAILED: {result.error}"
+        bar.clear()
+        progress(line)
+    bar.close()
+    run = ValidationRun(results=[by_path[path] for path in recordings], out=out)
     write_summary(run.results, config, out / "summary.csv")
     write_folder_report(run.results, config, out / "report.html")
     return run

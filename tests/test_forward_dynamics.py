@@ -102,3 +102,15 @@ def test_bad_inputs_raise_input_errors(hand):
     bad[3, 2] = np.nan
     with pytest.raises(handdyn.InputError, match="not finite"):
         handdyn.inverse_dynamics(hand, t, bad)
+
+
+def test_rk4_with_a_stride_steps_over_samples_and_interpolates_between(hand):
+    t, q = smooth_motion(hand, n=2001)
+    tau = handdyn.inverse_dynamics(hand, t, q)
+    fine = handdyn.simulate(hand, t, tau)
+    coarse = handdyn.simulate(hand, t, tau, stride=8)
+    assert coarse.evaluations == 4 * 250 + 1
+    assert np.abs(coarse.q.values - fine.q.values).max() < 1e-6
+    assert np.abs(coarse.v.values - fine.v.values).max() < 1e-5
+    with pytest.raises(handdyn.InputError, match="one of them 1"):
+        handdyn.simulate(hand, t, tau, stride=2, substeps=2)

@@ -109,3 +109,36 @@ def test_bad_recordings_on_the_command_line(tmp_path, command):
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert "empty.c3d: not a recording" in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "a.csv").exists()
+
+
+def _outputs(folder):
+    """Every result file's bytes; the summary without its timing column."""
+    files = {}
+    for path in sorted(folder.rglob("*.csv")):
+        text = path.read_text()
+        if path.name == "summary.csv":
+            rows = [line.split(",") for line in text.splitlines()]
+            k = rows[0].index("seconds")
+            text = "\n".join(",".join(r[:k] + r[k + 1:]) for r in rows)
+        files[str(path.relative_to(folder))] = text
+    return files
+
+
+def test_parallel_and_dask_runs_give_the_serial_results(hand, tmp_path):
+    from dask.distributed import LocalCluster
+
+    from pipelines.validation import validate
+
+    data = tmp_path / "lab"
+    data.mkdir()
+    for k in (1, 2, 3):
+        shutil.copy(DATA / f"subject{k}.csv", data)
+    quiet = lambda line: None
+    validate(hand, data, tmp_path / "serial", jobs=1, progress=quiet)
+    validate(hand, data, tmp_path / "parallel", jobs=2, progress=quiet)
+    serial = _outputs(tmp_path / "serial")
+    assert len(serial) == 3 * 5 + 1
+    assert _outputs(tmp_path / "parallel") == serial
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        validate(hand, data, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=quiet)
+    assert _outputs(tmp_path / "dask") == serial

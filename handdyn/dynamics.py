@@ -131,6 +131,10 @@ def inverse_dynamics(
     _check_samples(time, q, "joint angles", min_samples_for(derivatives))
     v, a = joint_derivatives(time, q, derivatives)
     tau = rnea_batch(hand.model_with_gravity(gravity), q, v, a, threads)
+    bad = np.argwhere(~np.isfinite(tau))
+    if bad.size:
+        i, j = bad[0]
+        raise InputError(f"torque of {hand.joint_names[j]} is not finite at t = {time[i]:g} s (angles too large?)")
     return TimeSeries(time, tau, hand.joint_names, "N m")
 
 

@@ -33,7 +33,8 @@ MEASURED_JOINTS = ("thumb_tmc", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):  # coincident markers: NaN, reported later
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:

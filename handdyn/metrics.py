@@ -11,7 +11,9 @@ import numpy as np
 from handdyn.files import atomic_output
 from handdyn.timeseries import TimeSeries
 
-METRICS_COLUMNS = ("joint", "r", "endpoint_difference_percent", "expected_final_rad", "obtained_final_rad")
+METRICS_COLUMNS = (
+    "joint", "r", "endpoint_difference_percent", "expected_final_rad", "obtained_final_rad", "limit_excess_rad",
+)
 
 
 @dataclass(frozen=True)
@@ -24,6 +26,8 @@ class JointMetrics:
         endpoint_difference_percent: |obtained - expected| / |expected| at the last sample, in %.
         expected_final_rad: Expected angle at the last sample, in [rad].
         obtained_final_rad: Obtained angle at the last sample, in [rad].
+        limit_excess_rad: How far the expected or obtained angle goes beyond the joint's limits,
+            in [rad]; 0 when it stays within them (a warning, not an error).
     """
 
     joint: str
@@ -31,6 +35,7 @@ class JointMetrics:
     endpoint_difference_percent: float
     expected_final_rad: float
     obtained_final_rad: float
+    limit_excess_rad: float = 0.0
 
 
 def pearson_r(expected: np.ndarray, obtained: np.ndarray) -> float:
@@ -48,11 +53,20 @@ def endpoint_difference_percent(expected_final: float, obtained_final: float) ->
     return float(abs(obtained_final - expected_final) / abs(expected_final) * 100.0)
 
 
-def compare(expected: TimeSeries, obtained: TimeSeries) -> list[JointMetrics]:
-    """Metrics for every channel of ``expected`` (``obtained`` must hold the same channels)."""
+def limit_excess(values: np.ndarray, lower: float, upper: float) -> float:
+    """The largest excursion of ``values`` beyond [lower, upper] (0 when within), same unit."""
+    return float(max(0.0, lower - np.min(values), np.max(values) - upper))
+
+
+def compare(expected: TimeSeries, obtained: TimeSeries, limits: dict[str, tuple[float, float]] | None = None) -> list[JointMetrics]:
+    """Metrics for every channel of ``expected`` (``obtained`` must hold the same channels).
+
+    ``limits``: joint -> (lower, upper) in [rad], for the limit-excess warning.
+    """
     rows = []
     for name in expected.names:
         e, o = expected.column(name), obtained.column(name)
+        lower, upper = (limits or {}).get(name, (-np.inf, np.inf))
         rows.append(
             JointMetrics(
                 joint=name,
@@ -60,6 +74,7 @@ def compare(expected: TimeSeries, obtained: TimeSeries) -> list[JointMetrics]:
                 endpoint_difference_percent=endpoint_difference_percent(e[-1], o[-1]),
                 expected_final_rad=float(e[-1]),
                 obtained_final_rad=float(o[-1]),
+                limit_excess_rad=max(limit_excess(e, lower, upper), limit_excess(o, lower, upper)),
             )
         )
     return rows
@@ -73,5 +88,5 @@ def write_metrics_csv(rows: list[JointMetrics], path: str | Path) -> None:
         for m in rows:
             writer.writerow(
                 [m.joint, f"{m.r:.10f}", f"{m.endpoint_difference_percent:.6g}",
-                 f"{m.expected_final_rad:.10g}", f"{m.obtained_final_rad:.10g}"]
+                 f"{m.expected_final_rad:.10g}", f"{m.obtained_final_rad:.10g}", f"{m.limit_excess_rad:.6g}"]
             )

@@ -140,13 +140,17 @@ def _key_values(row: list[str]) -> dict[str, str]:
 
 
 def _number(cell: str, where: str, what: str) -> float:
+    """A cell's number; blank (an occluded marker) is NaN; infinities and text are errors."""
     cell = cell.strip()
     if not cell:
         return math.nan
     try:
-        return float(cell)
+        value = float(cell)
     except ValueError:
-        raise InputError(f"{what}: '{cell}' is not a number", path=where) from None
+        raise InputError(f"{what}: '{cell[:40]}' is not a number", path=where) from None
+    if math.isinf(value):
+        raise InputError(f"{what}: '{cell[:40]}' is not a finite number", path=where)
+    return value
 
 
 def read_motive_csv(path: str | Path) -> Recording:
@@ -222,7 +226,10 @@ def read_motive_csv(path: str | Path) -> Recording:
             continue
         column = data[:, j]
         if component == "Position" and kind in ("Marker", "Rigid Body Marker", "Bone Marker", ""):
-            markers.setdefault(name, {})[axis] = column * scale
+            axes_of = markers.setdefault(name, {})
+            if axis in axes_of:
+                raise InputError(f"marker '{name}' appears twice (two '{axis}' columns)", path=where)
+            axes_of[axis] = column * scale
         elif kind in ("Rigid Body", "Bone") and component in ("Position", "Rotation"):
             entry = rigid.setdefault(name, {"Position": {}, "Rotation": {}})
             entry[component][axis] = column * (scale if component == "Position" else 1.0)
@@ -305,7 +312,8 @@ def read_trc(path: str | Path) -> Recording:
         raise InputError("not a recording: expected a TRC file starting with 'PathFileType'", path=where)
     if len(lines) < 5:
         raise InputError("truncated TRC header (expected 5 header lines)", path=where)
-    version = lines[0].split("\t")[1].strip() if "\t" in lines[0] else lines[0].split()[1]
+    first = lines[0].replace("\t", " ").split()
+    version = first[1] if len(first) > 1 else ""
     keys = lines[1].split("\t")
     values = lines[2].split("\t")
     meta = {k.strip(): v.strip() for k, v in zip(keys, values) if k.strip()}
@@ -319,6 +327,9 @@ def read_trc(path: str | Path) -> Recording:
     if len(names_row) < 3 or names_row[0].strip() != "Frame#":
         raise InputError("TRC line 4 should start 'Frame#<TAB>Time'", path=where)
     names = [n.strip() for n in names_row[2::3] if n.strip()]
+    if len(set(names)) != len(names):
+        duplicate = next(n for n in names if names.count(n) > 1)
+        raise InputError(f"marker '{duplicate}' appears twice", path=where)
     data_lines = [line for line in lines[5:] if line.strip()]
     if not data_lines:
         raise InputError("no frames after the header", path=where)

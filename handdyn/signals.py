@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import make_smoothing_spline
 
+from handdyn.errors import InputError
+
 
 def sigmoid(time: np.ndarray, amplitude: float, steepness: float, shift: float) -> np.ndarray:
     """The paper's eq. 9: amplitude / (1 + exp(-steepness (time - shift)))."""
@@ -22,7 +24,7 @@ class SmoothingSpline:
 
     def __init__(self, x: np.ndarray, y: np.ndarray, p: float, normalize: bool = False):
         if not 0.0 < p <= 1.0:
-            raise ValueError(f"smoothing parameter p must be in (0, 1], got {p}")
+            raise InputError(f"smoothing parameter p must be in (0, 1], got {p}", field="smoothing_p")
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
         self.centre = float(x.mean()) if normalize else 0.0

@@ -156,7 +156,7 @@ def cmd_validate(args) -> int:
     run = validate(
         hand, args.data_dir, args.out, overwrite=args.force, markers=args.markers,
         config_path=args.config, max_gap=args.max_gap, start=args.start, jobs=args.jobs,
-        scheduler=args.scheduler,
+        scheduler=args.scheduler, resume=args.resume,
     )
     ok = len(run.results) - len(run.failed)
     print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
@@ -307,7 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulation start: the expected initial state (default) or rest, as the paper")
     p.add_argument("--jobs", type=int, help="recordings processed in parallel (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://10.0.0.5:8786)")
-    p.add_argument("--force", action="store_true", help="overwrite results in a non-empty --out")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the complete, up-to-date results already in --out; compute the rest")
+    p.add_argument("--force", action="store_true", help="redo every recording in a non-empty --out")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("angles", help="marker-derived joint angles of one recording (smoothed)")

@@ -18,16 +18,48 @@ from handdyn.timeseries import TimeSeries
 
 
 def load_toml(name: str, path: str | Path | None = None) -> dict:
-    """A pipeline's parameters: the packaged ``pipelines/NAME`` unless ``path`` is given."""
+    """A pipeline's parameters: the packaged ``pipelines/NAME`` unless ``path`` is given.
+
+    A user's file must have every field of the packaged one, with a value of the same kind.
+    """
+    default = tomllib.loads(resources.files("pipelines").joinpath(name).read_text())
     if path is None:
-        return tomllib.loads(resources.files("pipelines").joinpath(name).read_text())
+        return default
     path = Path(path)
     try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
+        config = tomllib.loads(path.read_text())
+    except (FileNotFoundError, IsADirectoryError):
         raise InputError("no such file", path=str(path)) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"not valid TOML ({error})", path=str(path)) from None
+    _check_like(config, default, str(path), "")
+    return config
+
+
+def _kind(value) -> str:
+    if isinstance(value, bool):
+        return "true or false"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "a list"
+    return "a table"
+
+
+def _check_like(config: dict, default: dict, where: str, prefix: str) -> None:
+    for key, value in default.items():
+        field = f"{prefix}{key}"
+        if key not in config:
+            raise InputError(f"missing, expected {_kind(value)}", path=where, field=field)
+        if _kind(config[key]) != _kind(value):
+            raise InputError(f"expected {_kind(value)}, got {config[key]!r}", path=where, field=field)
+        if isinstance(value, dict):
+            _check_like(config[key], value, where, f"{field}.")
+        elif isinstance(value, list) and value and all(_kind(v) == "a number" for v in value):
+            if len(config[key]) != len(value) or any(_kind(v) != "a number" for v in config[key]):
+                raise InputError(f"expected {len(value)} numbers, got {config[key]!r}", path=where, field=field)
 
 
 @dataclass(frozen=True)
@@ -57,7 +89,9 @@ def run_dynamics(hand: Hand, expected: TimeSeries, dynamics: dict, v0: np.ndarra
         substeps=dynamics["substeps"],
     )
     seconds["forward simulation (ABA)"] = clock.perf_counter() - start
-    return DynamicsRun(expected, torques, simulation, compare(expected, simulation.q), seconds)
+    lower, upper = hand.limits
+    limits = {name: (lower[k], upper[k]) for k, name in enumerate(hand.joint_names)}
+    return DynamicsRun(expected, torques, simulation, compare(expected, simulation.q, limits), seconds)
 
 
 def write_dynamics_files(run: DynamicsRun, out: Path) -> list[Path]:

@@ -11,19 +11,22 @@ simulation from rest, and the paper's metrics. Recordings that fail are reported
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
 import os
 import sys
 import time as clock
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from handdyn.dynamics import joint_derivatives
 from handdyn.errors import HanddynError, InputError
-from handdyn.files import atomic_output, check_output_dir
+from handdyn.files import atomic_output, atomic_write_text, check_output_dir
 from handdyn.hand import Hand
 from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
+from handdyn.metrics import JointMetrics
 from handdyn.markerset import DEFAULT_MAX_GAP, MAPPING_FILE, fill_gaps, find_markers, load_mapping
 from handdyn.plots import plot_joints, save_figure
 from handdyn.recordings import RECORDING_SUFFIXES, read_recording
@@ -36,8 +39,9 @@ from pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamic
 CONFIG_NAME = "validation.toml"
 SUMMARY_COLUMNS = (
     "recording", "joint", "r", "endpoint_difference_percent", "tmc_pinch_rad", "tmc_in_barroso_range",
-    "tmc_in_leon_range", "seconds", "status", "error",
+    "tmc_in_leon_range", "limit_excess_rad", "status", "error",
 )
+MANIFEST = ".handdyn-done.json"  # written last into a recording's folder: its results are complete
 #: The fingers the paper drives with the index finger's normalised kinematics.
 FOLLOWING_FINGERS = ("middle", "ring", "small")
 
@@ -59,6 +63,13 @@ def smoothed_angles(
     markers = {name: fill_gaps(recording, xyz, name, max_gap) for name, xyz in markers.items()}
     time = recording.time - recording.time[0]
     raw = joint_angles(markers, time)
+    bad = np.argwhere(~np.isfinite(raw.values))
+    if bad.size:
+        k, j = bad[0]
+        raise InputError(
+            f"{raw.names[j]} is undefined at t = {time[k]:.4f} s (frame {recording.frames[k]:g}): its markers coincide",
+            path=str(path),
+        )
     smooth = SmoothingSpline(time, raw.values, smoothing_p, normalize=normalize_abscissa)(time)
     return TimeSeries(time, smooth, raw.names, "rad")
 
@@ -97,9 +108,11 @@ class RecordingResult:
     path: Path
     angles: TimeSeries | None = None
     run: DynamicsRun | None = None
+    metrics: list = field(default_factory=list)
     seconds: float = 0.0
     error: str | None = None
     tmc_pinch_rad: float = float("nan")
+    resumed: bool = False
 
     @property
     def ok(self) -> bool:
@@ -118,6 +131,7 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
         )
         expected = expected_from_angles(hand, result.angles, processing["from_posture"], processing["to_posture"])
         result.run = run_dynamics(hand, expected, config["dynamics"], v0=initial_velocity(expected, config["dynamics"]))
+        result.metrics = result.run.metrics
         result.tmc_pinch_rad = float(result.run.simulation.q.column("thumb_tmc")[-1])
     except HanddynError as error:
         result.error = str(error)
@@ -158,23 +172,33 @@ def write_summary(results: list[RecordingResult], config: dict, path: Path) -> N
         writer.writerow(SUMMARY_COLUMNS)
         for r in results:
             if not r.ok:
-                writer.writerow([r.name, "", "", "", "", "", "", f"{r.seconds:.3f}", "failed", r.error])
+                writer.writerow([r.name, "", "", "", "", "", "", "", "failed", r.error])
                 continue
             tmc = r.tmc_pinch_rad
-            by_joint = {m.joint: m for m in r.run.metrics}
+            by_joint = {m.joint: m for m in r.metrics}
             for joint in MEASURED_JOINTS:
                 m = by_joint[joint]
                 writer.writerow([
                     r.name, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}", f"{tmc:.4f}",
-                    _within(tmc, barroso), _within(tmc, leon), f"{r.seconds:.3f}", "ok", "",
+                    _within(tmc, barroso), _within(tmc, leon), f"{m.limit_excess_rad:.6g}", "ok", "",
                 ])
+
+
+def write_timings(results: list[RecordingResult], path: Path) -> None:
+    """Computation time per recording (Table 4). Kept out of summary.csv, whose content depends
+    on the input alone and is byte-identical from run to run."""
+    with atomic_output(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(("recording", "seconds", "status"))
+        for r in results:
+            writer.writerow([r.name, f"{r.seconds:.4f}", "resumed" if r.resumed else ("ok" if r.ok else "failed")])
 
 
 def write_folder_report(results: list[RecordingResult], config: dict, path: Path) -> None:
     ok = [r for r in results if r.ok]
     barroso, leon = literature_ranges(config)
     paper3, paper4 = config["paper"]["table3"], config["paper"]["table4"]
-    measured = [m for r in ok for m in r.run.metrics if m.joint in MEASURED_JOINTS]
+    measured = [m for r in ok for m in r.metrics if m.joint in MEASURED_JOINTS]
     rs = [m.r for m in measured]
     diffs = [m.endpoint_difference_percent for m in measured]
     sections = []
@@ -193,12 +217,12 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
             paragraph("Correlation coefficient r per recording and joint:"),
             table(
                 ["recording"] + list(MEASURED_JOINTS),
-                [[r.name] + [f"{m.r:.4f}" for m in r.run.metrics if m.joint in MEASURED_JOINTS] for r in ok],
+                [[r.name] + [f"{m.r:.4f}" for m in r.metrics if m.joint in MEASURED_JOINTS] for r in ok],
             ),
             paragraph("End-point difference [%] per recording and joint:"),
             table(
                 ["recording"] + list(MEASURED_JOINTS),
-                [[r.name] + [f"{m.endpoint_difference_percent:.3g}" for m in r.run.metrics
+                [[r.name] + [f"{m.endpoint_difference_percent:.3g}" for m in r.metrics
                              if m.joint in MEASURED_JOINTS] for r in ok],
             ),
         ]))
@@ -273,14 +297,67 @@ def _worker_hand(urdf: str | None) -> Hand:
     return _WORKER_HAND[urdf]
 
 
+OUTPUT_FILES = ("angles.csv", "expected.csv", "torques.csv", "simulated.csv", "metrics.csv",
+                "index.png", "thumb.png", "animation.html")
+
+
+def _fingerprint(path: Path, config: dict, mapping: dict | None) -> dict:
+    """What a recording's results depend on: the input's bytes, the parameters, the version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        handdyn_version = version("handdyn")
+    except PackageNotFoundError:
+        handdyn_version = "unknown"
+    return {
+        "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "config_sha256": hashlib.sha256(json.dumps([config, mapping], sort_keys=True).encode()).hexdigest(),
+        "handdyn": handdyn_version,
+    }
+
+
+def _resumed(path: Path, folder: Path, fingerprint: dict) -> RecordingResult | None:
+    """The finished result of an earlier run, if it is complete and made from the same input."""
+    manifest = folder / MANIFEST
+    if not manifest.is_file() or not all((folder / name).is_file() for name in OUTPUT_FILES):
+        return None
+    try:
+        saved = json.loads(manifest.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    if saved.get("fingerprint") != fingerprint:
+        return None
+    metrics = [JointMetrics(**m) for m in saved["metrics"]]
+    return RecordingResult(path.stem, path, metrics=metrics, seconds=saved["seconds"],
+                           tmc_pinch_rad=saved["tmc_pinch_rad"], resumed=True)
+
+
 def process_recording(task: tuple) -> RecordingResult:
-    """One recording, computed and its files written: the unit of work of every scheduler."""
-    urdf, path, config, mapping, out = task
+    """One recording, computed and its files written (the manifest last): the unit of work of
+    every scheduler. Returns the result without its time series, so a long batch stays small."""
+    urdf, path, config, mapping, out, resume = task
+    path, folder = Path(path), Path(out) / Path(path).stem
+    fingerprint = _fingerprint(path, config, mapping)
+    if resume and (done := _resumed(path, folder, fingerprint)) is not None:
+        return done
     hand = _worker_hand(urdf)
-    result = validate_recording(hand, Path(path), config, mapping)
+    result = validate_recording(hand, path, config, mapping)
+    (folder / MANIFEST).unlink(missing_ok=True)  # from here on the folder is not a finished result
     if result.ok:
         write_recording_outputs(hand, result, Path(out))
-    return result
+        atomic_write_text(folder / MANIFEST, json.dumps({
+            "fingerprint": fingerprint, "seconds": result.seconds, "tmc_pinch_rad": result.tmc_pinch_rad,
+            "metrics": [asdict(m) for m in result.metrics],
+        }, indent=1))
+    return replace(result, angles=None, run=None)
+
+
+def remove_partial_files(out: Path) -> int:
+    """Delete temporary files an interrupted run left behind (complete files are renamed)."""
+    leftovers = list(out.rglob(".*.part")) if out.is_dir() else []
+    for path in leftovers:
+        path.unlink(missing_ok=True)
+    return len(leftovers)
 
 
 def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
@@ -313,18 +390,22 @@ def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
 def validate(
     hand: Hand, data_dir: str | Path, out: str | Path | None = None, *, overwrite: bool = False,
     markers: str | Path | None = None, config_path: str | Path | None = None, max_gap: int | None = None,
-    start: str | None = None, jobs: int | None = None, scheduler: str | None = None, progress=print,
+    start: str | None = None, jobs: int | None = None, scheduler: str | None = None,
+    resume: bool = False, progress=print,
 ) -> ValidationRun:
     """``handdyn validate``: every recording of ``data_dir`` -> ``out`` (see the module docstring).
 
     ``jobs``: local worker processes (default: all cores); ``scheduler``: the address of a Dask
-    scheduler to run the recordings on instead. Every way gives the same files.
+    scheduler to run the recordings on instead. Every way gives the same files. ``resume``: keep
+    the results of recordings already complete and up to date in ``out`` (same input bytes, same
+    parameters, same handdyn) and compute the others; ``overwrite`` redoes everything.
     """
     from tqdm import tqdm
 
     data_dir = Path(data_dir)
     recordings = find_recordings(data_dir)
-    out = check_output_dir(Path(out) if out else default_output(data_dir), overwrite)
+    out = check_output_dir(Path(out) if out else default_output(data_dir), overwrite or resume)
+    remove_partial_files(out)
     config = load_config(config_path)
     if max_gap is not None:
         config["processing"]["max_gap_frames"] = max_gap
@@ -333,7 +414,7 @@ def validate(
     mapping_path = Path(markers) if markers else data_dir / MAPPING_FILE
     mapping = load_mapping(mapping_path) if (markers or mapping_path.is_file()) else None
     urdf = str(hand.urdf_path)
-    tasks = [(urdf, str(path), config, mapping, str(out)) for path in recordings]
+    tasks = [(urdf, str(path), config, mapping, str(out), resume) for path in recordings]
     jobs = jobs or os.cpu_count() or 1
     by_path = {}
     bar = tqdm(total=len(tasks), unit="recording", disable=None, file=sys.stderr, leave=False)
@@ -341,11 +422,16 @@ def validate(
         by_path[result.path] = result
         bar.update()
         if result.ok:
-            worst = max((m for m in result.run.metrics if m.joint in MEASURED_JOINTS),
+            worst = max((m for m in result.metrics if m.joint in MEASURED_JOINTS),
                         key=lambda m: m.endpoint_difference_percent)
-            line = (f"[{k}/{len(tasks)}] {result.path.name}: ok in {result.seconds:.2f} s; r min "
-                    f"{min(m.r for m in result.run.metrics):.4f}, end-point max "
+            how = "resumed (up to date)" if result.resumed else f"ok in {result.seconds:.2f} s"
+            line = (f"[{k}/{len(tasks)}] {result.path.name}: {how}; r min "
+                    f"{min(m.r for m in result.metrics):.4f}, end-point max "
                     f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); TMC in pinch {result.tmc_pinch_rad:.4f} rad")
+            beyond = [m for m in result.metrics if m.limit_excess_rad > 0]
+            if beyond:
+                line += "; warning: beyond the joint limits: " + ", ".join(
+                    f"{m.joint} by {m.limit_excess_rad:.3f} rad" for m in beyond)
         else:
             line = f"[{k}/{len(tasks)}] {result.path.name}: FAILED: {result.error}"
         bar.clear()
@@ -353,6 +439,7 @@ def validate(
     bar.close()
     run = ValidationRun(results=[by_path[path] for path in recordings], out=out)
     write_summary(run.results, config, out / "summary.csv")
+    write_timings(run.results, out / "timings.csv")
     write_folder_report(run.results, config, out / "report.html")
     return run
 

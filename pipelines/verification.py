@@ -40,8 +40,11 @@ def sigmoid_signal(kinematics: dict) -> tuple[np.ndarray, np.ndarray]:
     """Time [s] and the smoothed, unnormalised sigmoid signal of the paper's verification."""
     n = int(kinematics["samples"])
     plateau = int(kinematics["plateau_samples"])
-    if n <= 2 * plateau + 1:
-        raise InputError(f"samples ({n}) must exceed 2 * plateau_samples + 1", field="samples")
+    if plateau < 0 or n <= 2 * plateau + 1 or n < 10:
+        raise InputError(f"samples ({n}) must be at least 10 and exceed 2 * plateau_samples ({plateau}) + 1",
+                         field="samples")
+    if not float(kinematics["duration_s"]) > 0:
+        raise InputError(f"duration must be positive, got {kinematics['duration_s']}", field="duration_s")
     time = np.linspace(0.0, float(kinematics["duration_s"]), n)
     raw = np.empty(n)
     raw[:plateau] = kinematics["start_level"]

@@ -112,16 +112,8 @@ def test_bad_recordings_on_the_command_line(tmp_path, command):
 
 
 def _outputs(folder):
-    """Every result file's bytes; the summary without its timing column."""
-    files = {}
-    for path in sorted(folder.rglob("*.csv")):
-        text = path.read_text()
-        if path.name == "summary.csv":
-            rows = [line.split(",") for line in text.splitlines()]
-            k = rows[0].index("seconds")
-            text = "\n".join(",".join(r[:k] + r[k + 1:]) for r in rows)
-        files[str(path.relative_to(folder))] = text
-    return files
+    """Every CSV result's bytes (timings.csv holds wall-clock times, not results)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*.csv")) if p.name != "timings.csv"}
 
 
 def test_parallel_and_dask_runs_give_the_serial_results(hand, tmp_path):

@@ -156,7 +156,7 @@ def cmd_validate(args) -> int:
     run = validate(
         hand, args.data_dir, args.out, overwrite=args.force, markers=args.markers,
         config_path=args.config, max_gap=args.max_gap, start=args.start, jobs=args.jobs,
-        scheduler=args.scheduler, resume=args.resume,
+        scheduler=args.scheduler, resume=args.resume, method=args.method, export=args.export,
     )
     ok = len(run.results) - len(run.failed)
     print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
@@ -193,6 +193,45 @@ def cmd_inspect(args) -> int:
     print(f"{args.recording}: {summary['format']} (version {summary['version'] or '-'})")
     print(f"  {summary['frames']} frames at {summary['frame_rate']:g} Hz, units {summary['units']}")
     print(f"  {len(summary['markers'])} markers: {', '.join(summary['markers'])}")
+    return 0
+
+
+def cmd_ik(args) -> int:
+    from handdyn.files import atomic_output, check_writable
+    from handdyn.ik import ik_from_recording
+    from handdyn.markerset import MAPPING_FILE, load_mapping
+    from pipelines.validation import load_config
+
+    out = check_writable(args.out, args.force)
+    errors_out = check_writable(args.errors, args.force) if args.errors else None
+    hand = _load_hand(args)
+    mapping_path = Path(args.markers) if args.markers else Path(args.recording).parent / MAPPING_FILE
+    mapping = load_mapping(mapping_path) if (args.markers or mapping_path.is_file()) else None
+    p = None if args.no_smoothing else float(load_config(args.config)["processing"]["smoothing_p"])
+    result = ik_from_recording(hand, args.recording, mapping, args.marker_set, p)
+    result.angles.write_csv(out)
+    if errors_out is not None:
+        import csv
+
+        with atomic_output(errors_out) as handle:
+            writer = csv.writer(handle, lineterminator="\n")
+            writer.writerow(("time", "rms_error_m", "worst_marker", "worst_error_m", "iterations"))
+            for row in zip(result.angles.time, result.rms_error, result.worst_marker, result.worst_error, result.iterations):
+                writer.writerow([f"{row[0]:.6f}", f"{row[1]:.6g}", row[2], f"{row[3]:.6g}", int(row[4])])
+    k = int(np.argmax(result.worst_error))
+    print(f"wrote {out}: {len(result.angles)} frames; RMS marker error median {1e3 * np.median(result.rms_error):.2f} mm, "
+          f"max {1e3 * result.rms_error.max():.2f} mm; worst marker {result.worst_marker[k]} "
+          f"{1e3 * result.worst_error[k]:.2f} mm at t = {result.angles.time[k]:.3f} s")
+    return 0
+
+
+def cmd_export_mjcf(args) -> int:
+    from handdyn.files import check_writable
+    from handdyn.mjcf import export_mjcf
+
+    out = check_writable(args.out, args.force)
+    export_mjcf(_load_hand(args), out, gravity=args.gravity)
+    print(f"wrote {out}: MJCF with a motor per joint (gravity {'on' if args.gravity else 'off'})")
     return 0
 
 
@@ -305,6 +344,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-gap", type=int, help="longest occlusion filled, in frames (default: 10)")
     p.add_argument("--start", choices=("expected", "rest"),
                    help="simulation start: the expected initial state (default) or rest, as the paper")
+    p.add_argument("--method", choices=("plane", "ik"),
+                   help="joint angles by the paper's plane projection (default) or inverse kinematics")
+    p.add_argument("--export", choices=("opensim",), help="also write OpenSim .mot/.sto/.trc files")
     p.add_argument("--jobs", type=int, help="recordings processed in parallel (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--resume", action="store_true",
@@ -325,6 +367,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", metavar="RECORDING")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("ik", help="marker-based inverse kinematics of a recording (all markers at once)")
+    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("--out", required=True, metavar="ANGLES.csv", help="joint angles [rad]")
+    p.add_argument("--errors", metavar="ERRORS.csv", help="per-frame RMS marker error and worst marker")
+    p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
+    p.add_argument("--marker-set", help="where the markers sit on the model (default: handdyn/data/markers.toml)")
+    p.add_argument("--config", help="validation parameters TOML (its smoothing_p smooths the markers)")
+    p.add_argument("--no-smoothing", action="store_true", help="fit the raw markers, frame by frame")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_ik)
+
+    p = sub.add_parser("export-mjcf", help="the hand as MuJoCo MJCF with a motor per joint")
+    p.add_argument("--out", required=True, metavar="HAND.xml")
+    p.add_argument("--gravity", action="store_true", help="Earth's gravity along -z of the palm frame (default off)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_export_mjcf)
 
     p = sub.add_parser("view", help="meshcat playback of a trajectory or posture (live, or an offline HTML file)")
     p.add_argument("trajectory", metavar="TRAJECTORY.csv", nargs="?",

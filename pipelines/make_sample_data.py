@@ -4,13 +4,9 @@
 
 Each subject is the packaged hand scaled to another size, performing one lateral pinch (rest, a
 minimum-jerk movement to a subject-specific pinch posture, hold), the chosen take of the three
-the paper's protocol records. The paper's eleven markers are placed by forward kinematics:
-
-    IMCP, IPIP, IDIP   index MCP, PIP, DIP joint centres      IE   index fingertip
-    TMCP, TIP          thumb MCP and IP joint centres         TE   thumb tip
-    TMCD, TMCV         8 mm dorsal and ventral (palm normal) of the TMC joint centre, on the palm
-    RSP                on the palm, on the line of the straight index finger, at the wrist
-    USP                on the palm, at the wrist, 28 mm ulnar of its centre, level with RSP
+the paper's protocol records. The paper's eleven markers are placed by forward kinematics, where the model's marker set
+(handdyn/data/markers.toml) puts them: joint centres, fingertips, TMCD and TMCV 8 mm dorsal and
+palmar of the TMC joint, RSP and USP at the wrist.
 
 The hand is then placed in the lab (Motive's Y-up frame, mm) with a slow rigid drift, marker
 noise (0.3 mm), a 1 Hz measurement artefact on some joints (the paper reports such components),
@@ -24,59 +20,27 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from handdyn.files import atomic_output
 from handdyn.hand import Hand, load_hand
 from handdyn.markerset import PAPER_MARKERS
+from handdyn.model_markers import add_marker_frames, load_marker_set
+from handdyn.model_markers import marker_positions as model_marker_positions
 
 FRAME_RATE = 120.0
 DURATION = 5.0  # [s]
 NOISE = 0.3e-3  # [m]
-TMC_MARKER_OFFSET = 8e-3  # [m]
-USP_OFFSET = 28e-3  # [m]
 SEED = 20240721
-
-
-def palm_markers(hand: Hand) -> dict[str, np.ndarray]:
-    """Positions of the palm-fixed markers (TMCD, TMCV, RSP, USP) in the palm frame, in [m]."""
-    model, data = hand.model, hand.model.createData()
-    pin.forwardKinematics(model, data, np.zeros(model.nq))
-    tmc = data.oMi[model.getJointId("thumb_tmc")].translation
-    index_mcp = data.oMi[model.getJointId("index_mcp")]
-    direction = index_mcp.rotation[:, 0]
-    rsp = index_mcp.translation - (index_mcp.translation[0] / direction[0]) * direction  # at x = 0
-    normal = np.array([0.0, 0.0, 1.0])
-    return {
-        "TMCD": tmc - TMC_MARKER_OFFSET * normal,
-        "TMCV": tmc + TMC_MARKER_OFFSET * normal,
-        "RSP": rsp,
-        "USP": np.array([0.0, USP_OFFSET, rsp[2]]),
-    }
-
-
-#: Moving markers: the frame they sit at (a joint centre or a fingertip frame).
-JOINT_MARKERS = {
-    "IMCP": "index_mcp", "IPIP": "index_pip", "IDIP": "index_dip", "IE": "index_tip",
-    "TMCP": "thumb_mcp", "TIP": "thumb_ip", "TE": "thumb_tip",
-}
 
 
 def marker_positions(hand: Hand, q: np.ndarray, scale: float = 1.0) -> dict[str, np.ndarray]:
     """Marker positions (N, 3) in the palm frame [m] for joint angles q (N, 15), on a hand
-    ``scale`` times the model's size (scaled about the palm origin: angles are unchanged)."""
-    model, data = hand.model, hand.model.createData()
-    fixed = palm_markers(hand)
-    out = {name: np.repeat(fixed[name][None] * scale, q.shape[0], axis=0) for name in fixed}
-    for name in JOINT_MARKERS:
-        out[name] = np.empty((q.shape[0], 3))
-    frame_ids = {name: model.getFrameId(frame) for name, frame in JOINT_MARKERS.items()}
-    for k, qk in enumerate(q):
-        pin.framesForwardKinematics(model, data, qk)
-        for name, fid in frame_ids.items():
-            out[name][k] = scale * data.oMf[fid].translation
-    return out
+    ``scale`` times the model's size (scaled about the palm origin: angles are unchanged).
+    The markers are those of the model's marker set (handdyn/data/markers.toml)."""
+    model = hand.model.copy()
+    frames = add_marker_frames(model, load_marker_set())
+    return {name: scale * xyz for name, xyz in model_marker_positions(model, frames, q).items()}
 
 
 @dataclass(frozen=True)

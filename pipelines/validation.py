@@ -25,6 +25,7 @@ from handdyn.dynamics import joint_derivatives
 from handdyn.errors import HanddynError, InputError
 from handdyn.files import atomic_output, atomic_write_text, check_output_dir
 from handdyn.hand import Hand
+from handdyn.ik import ik_from_recording
 from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
 from handdyn.metrics import JointMetrics
 from handdyn.markerset import DEFAULT_MAX_GAP, MAPPING_FILE, fill_gaps, find_markers, load_mapping
@@ -90,6 +91,7 @@ def expected_from_angles(hand: Hand, angles: TimeSeries, from_posture: str, to_p
 
 
 START_MODES = ("expected", "rest")
+METHODS = ("plane", "ik")
 
 
 def initial_velocity(expected: TimeSeries, dynamics: dict) -> np.ndarray | None:
@@ -109,6 +111,9 @@ class RecordingResult:
     angles: TimeSeries | None = None
     run: DynamicsRun | None = None
     metrics: list = field(default_factory=list)
+    plane_angles: TimeSeries | None = None  # with method "ik": the paper's angles, for comparison
+    ik_rms_error_m: float = float("nan")
+    method_difference_deg: dict = field(default_factory=dict)
     seconds: float = 0.0
     error: str | None = None
     tmc_pinch_rad: float = float("nan")
@@ -124,11 +129,28 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
     processing = config["processing"]
     result = RecordingResult(path.stem, path)
     start = clock.perf_counter()
+    method = processing.get("method", "plane")
+    if method not in METHODS:
+        result.error = f"unknown method '{method}': expected one of {', '.join(METHODS)}"
+        return result
     try:
         result.angles = smoothed_angles(
             path, mapping, int(processing["max_gap_frames"]), float(processing["smoothing_p"]),
             bool(processing["normalize_abscissa"]),
         )
+        if method == "ik":
+            # Raw markers -> IK angles -> the paper's smoothing spline, as the plane method does.
+            ik = ik_from_recording(hand, path, mapping, None, smoothing_p=None)
+            time = ik.angles.time
+            smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), float(processing["smoothing_p"]),
+                                     normalize=bool(processing["normalize_abscissa"]))(time)
+            result.plane_angles = result.angles
+            result.angles = TimeSeries(time, smooth, MEASURED_JOINTS, "rad")
+            result.ik_rms_error_m = float(np.median(ik.rms_error))
+            result.method_difference_deg = {
+                joint: float(np.degrees(np.sqrt(np.mean((result.angles.column(joint) - result.plane_angles.column(joint)) ** 2))))
+                for joint in MEASURED_JOINTS
+            }
         expected = expected_from_angles(hand, result.angles, processing["from_posture"], processing["to_posture"])
         result.run = run_dynamics(hand, expected, config["dynamics"], v0=initial_velocity(expected, config["dynamics"]))
         result.metrics = result.run.metrics
@@ -148,7 +170,7 @@ def _within(value: float, bounds) -> bool:
     return bool(bounds[0] <= value <= bounds[1])
 
 
-def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path) -> None:
+def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, export: str = "none") -> None:
     folder = out / result.name
     result.angles.write_csv(folder / "angles.csv")
     write_dynamics_files(result.run, folder)
@@ -163,6 +185,23 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path) -> N
         )
     animation_html(hand, run.expected.time, run.expected, folder / "animation.html", overlay=run.simulation.q,
                    title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
+    if result.plane_angles is not None:
+        result.plane_angles.write_csv(folder / "plane_angles.csv")
+        save_figure(plot_joints(result.plane_angles, result.angles, MEASURED_JOINTS,
+                                f"{result.name}: plane projection (blue) vs inverse kinematics (red)"),
+                    folder / "methods.png")
+    if export == "opensim":
+        from handdyn.markerset import find_markers
+        from handdyn.opensim import write_storage, write_trc
+        from handdyn.recordings import read_recording
+
+        target = folder / "opensim"
+        target.mkdir(exist_ok=True)
+        write_storage(target / "expected.mot", run.expected)
+        write_storage(target / "simulated.mot", run.simulation.q)
+        write_storage(target / "torques.sto", run.torques)
+        recording = read_recording(result.path)
+        write_trc(target / "markers.trc", recording.time - recording.time[0], recording.markers, recording.frame_rate)
 
 
 def write_summary(results: list[RecordingResult], config: dict, path: Path) -> None:
@@ -244,6 +283,17 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         table(["recording", "paper time [s]", "handdyn time [s]", "paper Q1 [rad]", "handdyn Q1 [rad]",
                "within Barroso", "within Leon"], rows),
     ]))
+    compared = [r for r in ok if r.method_difference_deg]
+    if compared:
+        sections.append(("Inverse kinematics vs the paper's plane projection", [
+            paragraph("RMS difference between the two methods' smoothed joint angles [deg], and the median RMS "
+                      "distance between model and measured markers after inverse kinematics. The plane "
+                      "projection's TMC angle is measured from a different zero (Barroso's frame), so its "
+                      "difference is mostly an offset; the simulation uses the inverse-kinematics angles."),
+            table(["recording"] + list(MEASURED_JOINTS) + ["IK marker error [mm]"],
+                  [[r.name] + [f"{r.method_difference_deg[j]:.2f}" for j in MEASURED_JOINTS]
+                   + [f"{1e3 * r.ik_rms_error_m:.2f}"] for r in compared]),
+        ]))
     failed = [r for r in results if not r.ok]
     if failed:
         sections.append(("Recordings that failed", [table(["recording", "error"], [[r.name, r.error] for r in failed])]))
@@ -251,7 +301,7 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         sections.append((f"{r.name}", [
             image(f"{r.name}/index.png", f"{r.name} index"), image(f"{r.name}/thumb.png", f"{r.name} thumb"),
             link(f"{r.name}/animation.html", "3D animation: expected (opaque) and simulated (translucent) hands"),
-        ]))
+        ] + ([image(f"{r.name}/methods.png", f"{r.name} methods")] if r.method_difference_deg else [])))
     sections.append(("About these results", [paragraph(
         "Angles follow the paper's marker method; each is smoothed (spline p = 0.998, normalised "
         "abscissa) and normalised to the model's range from the initial pose to the lateral pinch "
@@ -329,7 +379,9 @@ def _resumed(path: Path, folder: Path, fingerprint: dict) -> RecordingResult | N
         return None
     metrics = [JointMetrics(**m) for m in saved["metrics"]]
     return RecordingResult(path.stem, path, metrics=metrics, seconds=saved["seconds"],
-                           tmc_pinch_rad=saved["tmc_pinch_rad"], resumed=True)
+                           tmc_pinch_rad=saved["tmc_pinch_rad"], resumed=True,
+                           ik_rms_error_m=saved.get("ik_rms_error_m", float("nan")),
+                           method_difference_deg=saved.get("method_difference_deg", {}))
 
 
 def process_recording(task: tuple) -> RecordingResult:
@@ -344,12 +396,13 @@ def process_recording(task: tuple) -> RecordingResult:
     result = validate_recording(hand, path, config, mapping)
     (folder / MANIFEST).unlink(missing_ok=True)  # from here on the folder is not a finished result
     if result.ok:
-        write_recording_outputs(hand, result, Path(out))
+        write_recording_outputs(hand, result, Path(out), config.get("output", {}).get("export", "none"))
         atomic_write_text(folder / MANIFEST, json.dumps({
             "fingerprint": fingerprint, "seconds": result.seconds, "tmc_pinch_rad": result.tmc_pinch_rad,
-            "metrics": [asdict(m) for m in result.metrics],
+            "metrics": [asdict(m) for m in result.metrics], "ik_rms_error_m": result.ik_rms_error_m,
+            "method_difference_deg": result.method_difference_deg,
         }, indent=1))
-    return replace(result, angles=None, run=None)
+    return replace(result, angles=None, run=None, plane_angles=None)
 
 
 def remove_partial_files(out: Path) -> int:
@@ -391,7 +444,7 @@ def validate(
     hand: Hand, data_dir: str | Path, out: str | Path | None = None, *, overwrite: bool = False,
     markers: str | Path | None = None, config_path: str | Path | None = None, max_gap: int | None = None,
     start: str | None = None, jobs: int | None = None, scheduler: str | None = None,
-    resume: bool = False, progress=print,
+    resume: bool = False, method: str | None = None, export: str | None = None, progress=print,
 ) -> ValidationRun:
     """``handdyn validate``: every recording of ``data_dir`` -> ``out`` (see the module docstring).
 
@@ -411,6 +464,10 @@ def validate(
         config["processing"]["max_gap_frames"] = max_gap
     if start is not None:
         config["dynamics"]["start"] = start
+    if method is not None:
+        config["processing"]["method"] = method
+    if export is not None:
+        config.setdefault("output", {})["export"] = export
     mapping_path = Path(markers) if markers else data_dir / MAPPING_FILE
     mapping = load_mapping(mapping_path) if (markers or mapping_path.is_file()) else None
     urdf = str(hand.urdf_path)

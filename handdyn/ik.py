@@ -1,0 +1,234 @@
+"""Marker-based inverse kinematics: the model's joint angles and pose that best fit all markers.
+
+For every frame, the joint angles q and the palm's pose in the lab (a free-floating base) that
+minimise sum_m w_m |p_m(q) - x_m|^2 over the visible markers m, where p_m is the model marker
+(handdyn/data/markers.toml) and x_m the measured one. Levenberg-Marquardt on Pinocchio's frame
+Jacobians (``computeJointJacobians`` + ``getFrameJacobian``, world-aligned), joint angles
+clamped to the URDF limits after each step, warm-started from the previous frame; the first
+frame starts from the palm pose that best aligns the palm-fixed markers (Kabsch). Joints with
+no marker beyond them (middle, ring and small fingers) cannot be observed and stay at 0. A
+subject's hand of another size is fitted by the model scaled uniformly to it (the scale from the
+palm markers' distances), which leaves the joint angles those of the subject. When the only
+marker beyond a joint is missing (IE for the index DIP, TE and TIP both for the thumb IP), that
+joint keeps its value from the previous frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from handdyn.errors import InputError
+from handdyn.hand import Hand
+from handdyn.model_markers import add_marker_frames, load_marker_set
+from handdyn.timeseries import TimeSeries
+
+MAX_ITERATIONS = 100
+STEP_TOLERANCE = 1e-12
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Inverse kinematics of a marker trajectory.
+
+    Attributes:
+        angles: Joint angles in [rad] (the hand's 15 joints).
+        base: Palm pose in the lab per frame: position [m] and quaternion (x, y, z, w), (N, 7).
+        rms_error: Root-mean-square distance between model and measured markers per frame [m].
+        worst_marker: The marker farthest from its model marker, per frame.
+        worst_error: That distance [m].
+        iterations: Levenberg-Marquardt iterations per frame.
+        scale: The subject's hand size relative to the model used to fit the markers.
+    """
+
+    angles: TimeSeries
+    base: np.ndarray
+    rms_error: np.ndarray
+    worst_marker: list[str]
+    worst_error: np.ndarray
+    iterations: np.ndarray
+    scale: float = 1.0
+
+
+def _kabsch(model_points: np.ndarray, measured: np.ndarray) -> pin.SE3:
+    """The rigid transform that best maps model_points onto measured (least squares)."""
+    cm, cx = model_points.mean(axis=0), measured.mean(axis=0)
+    u, _, vt = np.linalg.svd((model_points - cm).T @ (measured - cx))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    rotation = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return pin.SE3(rotation, cx - rotation @ cm)
+
+
+class MarkerIK:
+    """Levenberg-Marquardt IK of one hand model with a marker set.
+
+    Args:
+        hand: The hand (its URDF is loaded again with a free-flyer root).
+        marker_set: A marker-set TOML (default: the packaged one).
+    """
+
+    def __init__(self, hand: Hand, marker_set: str | Path | None = None):
+        self.hand = hand
+        self.markers = load_marker_set(marker_set)
+        self.model = pin.buildModelFromUrdf(str(hand.urdf_path), pin.JointModelFreeFlyer())
+        self.frame_ids = add_marker_frames(self.model, self.markers)
+        self.data = self.model.createData()
+        self.names = list(self.markers)
+        self.weights = np.array([self.markers[n].weight for n in self.names])
+        self.lower = self.model.lowerPositionLimit[7:].copy()
+        self.upper = self.model.upperPositionLimit[7:].copy()
+        observed = set()
+        for name in self.names:
+            joint = self.model.frames[self.frame_ids[name]].parentJoint
+            while joint > 1:
+                observed.add(joint)
+                joint = self.model.parents[joint]
+        # Tangent columns to solve: the base (6) and the joints some marker depends on.
+        self.columns = np.array(list(range(6)) + sorted(self.model.joints[j].idx_v for j in observed))
+        self.observed_joints = sorted(self.model.names[j] for j in observed)
+        q0 = pin.neutral(self.model)
+        pin.framesForwardKinematics(self.model, self.data, q0)
+        self._rest = {n: self.data.oMf[self.frame_ids[n]].translation.copy() for n in self.names}
+        self._palm_fixed = [n for n in self.names if self.model.frames[self.frame_ids[n]].parentJoint == 1
+                            or self.markers[n].link in ("palm", "trapezium")]
+
+    def subject_scale(self, markers: dict[str, np.ndarray]) -> float:
+        """The subject's hand size relative to the model: the median, over frames, of the mean
+        distance between the palm-fixed markers (and IMCP), measured over model."""
+        fixed = [n for n in self.names if (n in self._palm_fixed or n == "IMCP") and n in markers]
+        pairs = [(a, b) for i, a in enumerate(fixed) for b in fixed[i + 1:]]
+        if not pairs:
+            return 1.0
+        model = np.mean([np.linalg.norm(self._rest[a] - self._rest[b]) for a, b in pairs])
+        measured = np.nanmean([np.linalg.norm(markers[a] - markers[b], axis=1) for a, b in pairs], axis=0)
+        return float(np.nanmedian(measured) / model)
+
+    def _residual(self, q, targets, visible):
+        pin.framesForwardKinematics(self.model, self.data, q)
+        positions = np.array([self.data.oMf[self.frame_ids[n]].translation for n in self.names])
+        return (positions - targets)[visible] * np.sqrt(self.weights[visible])[:, None], positions
+
+    def initial_pose(self, targets: np.ndarray) -> np.ndarray:
+        """A configuration with the palm aligned on the palm-fixed markers (and IMCP, whose
+        joint centre does not move with the joints) and the joints at 0."""
+        fixed = [n for n in self.names if n in self._palm_fixed or n == "IMCP"]
+        pairs = [(self._rest[n], targets[self.names.index(n)]) for n in fixed
+                 if np.all(np.isfinite(targets[self.names.index(n)]))]
+        if len(pairs) < 3:
+            raise InputError(f"inverse kinematics needs 3 visible palm markers ({', '.join(fixed)}) to start")
+        pose = _kabsch(np.array([p for p, _ in pairs]), np.array([x for _, x in pairs]))
+        q = pin.neutral(self.model)
+        q[:7] = pin.SE3ToXYZQUAT(pose)
+        return q
+
+    def solve_frame(self, targets: np.ndarray, q: np.ndarray):
+        """One frame: (q, rms [m], worst marker, worst distance [m], iterations)."""
+        visible = np.all(np.isfinite(targets), axis=1)
+        if visible.sum() < 3:
+            raise InputError(f"only {int(visible.sum())} markers visible in a frame, inverse kinematics needs 3")
+        cols = self.columns
+        damping = 1e-3
+        residual, _ = self._residual(q, targets, visible)
+        cost = float(np.sum(residual**2))
+        iterations = 0
+        for iterations in range(1, MAX_ITERATIONS + 1):
+            pin.computeJointJacobians(self.model, self.data, q)
+            jac = np.vstack([
+                pin.getFrameJacobian(self.model, self.data, self.frame_ids[n], pin.LOCAL_WORLD_ALIGNED)[:3, cols]
+                * np.sqrt(self.markers[n].weight)
+                for n, seen in zip(self.names, visible) if seen
+            ])
+            r = residual.reshape(-1)
+            hessian = jac.T @ jac
+            gradient = jac.T @ r
+            while True:
+                step = np.linalg.solve(hessian + damping * (np.diag(np.diag(hessian)) + 1e-12 * np.eye(cols.size)), -gradient)
+                dq = np.zeros(self.model.nv)
+                dq[cols] = step
+                candidate = pin.integrate(self.model, q, dq)
+                candidate[7:] = np.clip(candidate[7:], self.lower, self.upper)
+                new_residual, _ = self._residual(candidate, targets, visible)
+                new_cost = float(np.sum(new_residual**2))
+                if new_cost <= cost or damping > 1e12:
+                    break
+                damping *= 10.0
+            # Stop on a negligible step, or when the fit stalls with a small step (noise floor).
+            size = np.linalg.norm(step)
+            converged = size < STEP_TOLERANCE or (cost - new_cost <= 1e-12 * cost and size < 1e-7)
+            if new_cost <= cost:
+                q, residual, cost = candidate, new_residual, new_cost
+                damping = max(damping / 10.0, 1e-9)
+            if converged:
+                break
+        _, positions = self._residual(q, targets, visible)
+        distances = np.linalg.norm(positions - targets, axis=1)
+        distances[~visible] = -1.0
+        worst = int(np.argmax(distances))
+        rms = float(np.sqrt(np.mean(distances[visible] ** 2)))
+        return q, rms, self.names[worst], float(distances[worst]), iterations
+
+    def solve(self, markers: dict[str, np.ndarray], time: np.ndarray, scale: float = 1.0) -> IKResult:
+        """IK of every frame of marker trajectories (name -> (N, 3) [m], NaN where missing).
+
+        ``scale``: the subject's size relative to the model; the markers are divided by it (a
+        uniform scaling leaves every joint angle unchanged), and the RMS errors are reported
+        at the subject's size.
+        """
+        missing = [n for n in self.names if n not in markers]
+        if missing:
+            raise InputError(f"inverse kinematics needs marker {missing[0]}")
+        targets = np.stack([markers[n] for n in self.names], axis=1) / scale  # (N, M, 3)
+        n = targets.shape[0]
+        configurations = np.empty((n, self.model.nq))
+        rms, worst_error, iterations = np.empty(n), np.empty(n), np.empty(n, dtype=int)
+        worst = []
+        q = self.initial_pose(targets[0])
+        for k in range(n):
+            q, rms[k], name, worst_error[k], iterations[k] = self.solve_frame(targets[k], q)
+            configurations[k] = q
+            worst.append(name)
+        angles = TimeSeries(time, configurations[:, 7:], tuple(self.model.names[2:]), "rad")
+        base = configurations[:, :7].copy()
+        base[:, :3] *= scale
+        return IKResult(angles, base, scale * rms, worst, scale * worst_error, iterations, scale)
+
+
+def smooth_markers(time: np.ndarray, markers: dict[str, np.ndarray], p: float) -> dict[str, np.ndarray]:
+    """Each marker coordinate through the paper's smoothing spline (normalised abscissa), fitted
+    to the frames where the marker is visible; missing frames stay missing."""
+    from handdyn.signals import SmoothingSpline
+
+    out = {}
+    for name, xyz in markers.items():
+        visible = np.all(np.isfinite(xyz), axis=1)
+        smoothed = np.full_like(xyz, np.nan)
+        if visible.sum() >= 5:
+            smoothed[visible] = SmoothingSpline(time[visible], xyz[visible], p, normalize=True)(time[visible])
+        out[name] = smoothed
+    return out
+
+
+def ik_from_recording(
+    hand: Hand, path: str | Path, mapping: dict[str, str] | None = None, marker_set: str | Path | None = None,
+    smoothing_p: float | None = 0.998, scale_to_subject: bool = True,
+) -> IKResult:
+    """IK of a recording: the paper's markers found by label, smoothed (unless ``smoothing_p`` is
+    None), missing markers left out frame by frame. Time starts at 0 at the first frame.
+
+    ``scale_to_subject``: fit the model scaled uniformly to the subject's size
+    (:meth:`MarkerIK.subject_scale`); without it, a hand of another size than the model is
+    fitted by bending the joints. Per-segment scaling is the subject-scaling step's job."""
+    from handdyn.markerset import find_markers
+    from handdyn.recordings import read_recording
+
+    recording = read_recording(path)
+    solver = MarkerIK(hand, marker_set)
+    markers = find_markers(recording, mapping, names=tuple(solver.names))
+    time = recording.time - recording.time[0]
+    if smoothing_p is not None:
+        markers = smooth_markers(time, markers, smoothing_p)
+    scale = solver.subject_scale(markers) if scale_to_subject else 1.0
+    return solver.solve(markers, time, scale)

@@ -104,6 +104,13 @@ def rnea_batch(
     return tau
 
 
+def _force_samples(force, n: int) -> np.ndarray:
+    forces = np.broadcast_to(np.asarray(force, dtype=float), (n,)).copy()
+    if not np.all(np.isfinite(forces)) or np.any(forces < 0):
+        raise InputError("the pinch force must be finite and non-negative [N]")
+    return forces
+
+
 def inverse_dynamics(
     hand: Hand,
     time,
@@ -112,6 +119,8 @@ def inverse_dynamics(
     gravity: bool | float = False,
     derivatives: str = "spline",
     threads: int | None = None,
+    passive=None,
+    pinch_force=None,
 ) -> TimeSeries:
     """Joint torques that produce the joint-angle trajectory q(t).
 
@@ -122,6 +131,10 @@ def inverse_dynamics(
         gravity: Off (the paper), on (True, 9.81 m/s^2 along -z of the base), or a magnitude.
         derivatives: ``spline`` (quintic interpolating spline) or ``central`` differences.
         threads: Threads for Pinocchio's ``rneaInParallel`` on long series (default: all cores).
+        passive: :class:`handdyn.passive.PassiveElements`: the torques returned are then the
+            active ones, RNEA - passive (the passive part: :func:`passive_torques`).
+        pinch_force: A lateral pinch force in [N] (a number, or one per sample) between thumb
+            and index (:mod:`handdyn.pinch`), as external forces.
 
     Returns:
         Torques in [N m], one channel per joint of the hand.
@@ -130,12 +143,35 @@ def inverse_dynamics(
     q = _as_matrix(hand, q, "joint angles")
     _check_samples(time, q, "joint angles", min_samples_for(derivatives))
     v, a = joint_derivatives(time, q, derivatives)
-    tau = rnea_batch(hand.model_with_gravity(gravity), q, v, a, threads)
+    model = hand.model_with_gravity(gravity)
+    if pinch_force is None:
+        tau = rnea_batch(model, q, v, a, threads)
+    else:
+        from handdyn.pinch import lateral_pinch_contact, pinch_fext
+
+        forces = _force_samples(pinch_force, time.size)
+        contact = lateral_pinch_contact(hand)
+        data = model.createData()
+        tau = np.empty_like(q)
+        for k in range(time.size):
+            pin.forwardKinematics(model, data, q[k])
+            tau[k] = pin.rnea(model, data, q[k], v[k], a[k], pinch_fext(hand, data, forces[k], contact))
+    if passive is not None:
+        tau = tau - passive.torque(q, v)
     bad = np.argwhere(~np.isfinite(tau))
     if bad.size:
         i, j = bad[0]
         raise InputError(f"torque of {hand.joint_names[j]} is not finite at t = {time[i]:g} s (angles too large?)")
     return TimeSeries(time, tau, hand.joint_names, "N m")
+
+
+def passive_torques(hand: Hand, time, q, passive, derivatives: str = "spline") -> TimeSeries:
+    """The passive joint torques [N m] along the trajectory q(t) (velocities as in inverse_dynamics)."""
+    time = np.asarray(time, dtype=float)
+    q = _as_matrix(hand, q, "joint angles")
+    _check_samples(time, q, "joint angles", min_samples_for(derivatives))
+    v, _ = joint_derivatives(time, q, derivatives)
+    return TimeSeries(time, passive.torque(q, v), hand.joint_names, "N m")
 
 
 @dataclass(frozen=True)
@@ -173,7 +209,10 @@ def torque_interpolant(time: np.ndarray, tau: np.ndarray, interpolation: str = "
 def _check_state(time: float, q: np.ndarray, v: np.ndarray, names) -> None:
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
         joint = names[int(np.flatnonzero(~(np.isfinite(q) & np.isfinite(v)))[0])]
-        raise SimulationError(f"simulation diverged: {joint} is not finite at t = {time:g} s")
+        raise SimulationError(
+            f"simulation diverged: {joint} is not finite at t = {time:g} s (torques too large, or a step too "
+            "coarse for stiff passive elements: try more substeps)"
+        )
 
 
 def _hermite(edges, y, dy, time):
@@ -186,7 +225,14 @@ def _hermite(edges, y, dy, time):
             + (-2 * s3 + 3 * s2) * y[k + 1] + (s3 - s2) * h * dy[k + 1])
 
 
-def _rk4(model, data, time, q0, v0, torque, substeps, stride, names):
+def _dynamics(model, data, passive):
+    """ABA, with the passive torques added to the input when there are any."""
+    if passive is None:
+        return lambda q, v, tau: pin.aba(model, data, q, v, tau)
+    return lambda q, v, tau: pin.aba(model, data, q, v, tau + passive.torque(q, v))
+
+
+def _rk4(model, data, time, q0, v0, torque, substeps, stride, names, passive=None):
     """Classical RK4: ``substeps`` equal steps per sample interval, or one step per ``stride``
     sample intervals (the samples in between by cubic Hermite interpolation, O(h^4) like RK4)."""
     if stride > 1:
@@ -203,18 +249,18 @@ def _rk4(model, data, time, q0, v0, torque, substeps, stride, names):
     tau_edges, tau_mids = torque(edges), torque(edges[:-1] + 0.5 * h_all)
     q_edge, v_edge, a_edge = (np.empty((edges.size, q0.size)) for _ in range(3))
     q, v = q0.copy(), v0.copy()
-    aba = pin.aba
+    aba = _dynamics(model, data, passive)
     for step in range(steps):
         h = h_all[step]
         half = 0.5 * h
-        a1 = aba(model, data, q, v, tau_edges[step])
+        a1 = aba(q, v, tau_edges[step])
         q_edge[step], v_edge[step], a_edge[step] = q, v, a1
         v2 = v + half * a1
-        a2 = aba(model, data, q + half * v, v2, tau_mids[step])
+        a2 = aba(q + half * v, v2, tau_mids[step])
         v3 = v + half * a2
-        a3 = aba(model, data, q + half * v2, v3, tau_mids[step])
+        a3 = aba(q + half * v2, v3, tau_mids[step])
         v4 = v + h * a3
-        a4 = aba(model, data, q + h * v3, v4, tau_edges[step + 1])
+        a4 = aba(q + h * v3, v4, tau_edges[step + 1])
         q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         if step % 256 == 255:  # NaN propagates: checking now and then catches divergence
@@ -226,17 +272,18 @@ def _rk4(model, data, time, q0, v0, torque, substeps, stride, names):
         return q_edge, v_edge, evaluations
     if stride == 1:
         return q_edge[::substeps], v_edge[::substeps], evaluations
-    a_edge[-1] = aba(model, data, q, v, tau_edges[-1])
+    a_edge[-1] = aba(q, v, tau_edges[-1])
     q_out, v_out = _hermite(edges, q_edge, v_edge, time), _hermite(edges, v_edge, a_edge, time)
     q_out[knots], v_out[knots] = q_edge, v_edge  # exact at the steps
     return q_out, v_out, evaluations + 1
 
 
-def _adaptive(model, data, time, q0, v0, torque, rtol, atol, names):
+def _adaptive(model, data, time, q0, v0, torque, rtol, atol, names, passive=None):
     nq = q0.size
+    aba = _dynamics(model, data, passive)
 
     def rhs(t, x):
-        return np.concatenate([x[nq:], pin.aba(model, data, x[:nq], x[nq:], torque(t))])
+        return np.concatenate([x[nq:], aba(x[:nq], x[nq:], torque(t))])
 
     solution = solve_ivp(
         rhs, (time[0], time[-1]), np.concatenate([q0, v0]), method="DOP853",
@@ -263,6 +310,7 @@ def simulate(
     stride: int = 1,
     rtol: float = 1e-10,
     atol: float = 1e-12,
+    passive=None,
 ) -> SimulationResult:
     """Forward dynamics: the motion that the joint torques tau(t) produce.
 
@@ -276,6 +324,7 @@ def simulate(
         integrator: ``rk4`` (fixed step: the sample interval / ``substeps``, or ``stride``
             sample intervals) or ``adaptive`` (SciPy DOP853 with ``rtol`` and ``atol``).
         interpolation: Torque between samples: ``akima`` or ``linear``.
+        passive: :class:`handdyn.passive.PassiveElements` added to the (active) torques.
 
     Returns:
         A :class:`SimulationResult` with ``evaluations``, the number of ABA calls.
@@ -297,9 +346,9 @@ def simulate(
     if integrator == "rk4":
         if int(substeps) < 1 or int(stride) < 1 or (int(substeps) > 1 and int(stride) > 1):
             raise InputError(f"substeps ({substeps}) and stride ({stride}) must be positive integers, one of them 1")
-        q, v, evaluations = _rk4(model, data, time, q0, v0, torque, int(substeps), int(stride), hand.joint_names)
+        q, v, evaluations = _rk4(model, data, time, q0, v0, torque, int(substeps), int(stride), hand.joint_names, passive)
     elif integrator == "adaptive":
-        q, v, evaluations = _adaptive(model, data, time, q0, v0, torque, rtol, atol, hand.joint_names)
+        q, v, evaluations = _adaptive(model, data, time, q0, v0, torque, rtol, atol, hand.joint_names, passive)
     else:
         raise InputError(f"unknown integrator '{integrator}': expected one of {INTEGRATORS}")
     return SimulationResult(

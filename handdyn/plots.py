@@ -71,6 +71,23 @@ def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title:
     return fig
 
 
+def plot_torque_against_force(forces: np.ndarray, torques: np.ndarray, hand, title: str) -> Figure:
+    """Thumb and index joint torques (N mm) against the pinch force (N)."""
+    fig = Figure(figsize=(9, 3.6))
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.15, top=0.85, wspace=0.3)
+    fig.suptitle(title)
+    for k, digit in enumerate(("thumb", "index")):
+        ax = fig.add_subplot(1, 2, k + 1)
+        for joint, colour in zip(hand.digits[digit], JOINT_COLOURS):
+            ax.plot(forces, 1e3 * torques[:, hand.joint_index(joint)], color=colour, marker="o", ms=3, label=joint)
+        ax.set_title(digit)
+        ax.set_xlabel("pinch force [N]")
+        ax.set_ylabel("joint torque [N mm]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return fig
+
+
 def save_figure(fig: Figure, path: str | Path, dpi: int = 110) -> None:
     """Save a PNG atomically."""
     with atomic_output(path, "wb") as handle:

@@ -14,6 +14,7 @@ from handdyn.dynamics import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, mi
 from handdyn.errors import HanddynError, InputError
 
 EXIT_BAD_INPUT = 2
+DEFAULT_PASSIVE = "default"
 
 
 def _initial_state(hand, text: str | None, what: str) -> np.ndarray | None:
@@ -62,19 +63,78 @@ def cmd_verify(args) -> int:
     return 0
 
 
+def _passive(hand, option):
+    """--passive [FILE]: the packaged defaults when given without a file."""
+    if option is None:
+        return None
+    from handdyn.passive import load_passive
+
+    return load_passive(hand, None if option == DEFAULT_PASSIVE else option)
+
+
+def _pinch_force(option: str | None, time: np.ndarray):
+    """--pinch-force: newtons, or a CSV with columns time, force (interpolated at ``time``)."""
+    if option is None:
+        return None
+    try:
+        return float(option)
+    except ValueError:
+        pass
+    from handdyn.timeseries import read_csv
+
+    series = read_csv(option, "N", None, 2)
+    if "force" not in series.names:
+        raise InputError("expected a column 'force' [N]", path=option)
+    return np.interp(time, series.time, series.column("force"))
+
+
 def cmd_torques(args) -> int:
-    from handdyn.dynamics import inverse_dynamics
+    from handdyn.dynamics import inverse_dynamics, passive_torques
     from handdyn.files import check_writable
     from handdyn.timeseries import read_csv
 
     out = check_writable(args.out, args.force)
     hand = _load_hand(args)
+    passive = _passive(hand, args.passive)
+    passive_out = None
+    if passive is not None:
+        passive_out = check_writable(args.passive_out or out.with_name(out.stem + "_passive" + out.suffix), args.force)
     kinematics = read_csv(args.kinematics, "rad", hand.joint_names, min_samples_for(args.derivatives))
     torques = inverse_dynamics(
-        hand, kinematics.time, kinematics, gravity=args.gravity, derivatives=args.derivatives
+        hand, kinematics.time, kinematics, gravity=args.gravity, derivatives=args.derivatives, passive=passive,
+        pinch_force=_pinch_force(args.pinch_force, kinematics.time),
     )
     torques.write_csv(out)
-    print(f"wrote {out}: {len(torques)} samples x {len(torques.names)} joint torques [N m]")
+    what = "active joint torques" if passive is not None else "joint torques"
+    print(f"wrote {out}: {len(torques)} samples x {len(torques.names)} {what} [N m]")
+    if passive is not None:
+        passive_torques(hand, kinematics.time, kinematics, passive, args.derivatives).write_csv(passive_out)
+        print(f"wrote {passive_out}: the passive joint torques [N m]")
+    return 0
+
+
+def cmd_pinch(args) -> int:
+    from handdyn.dynamics import inverse_dynamics
+    from handdyn.files import atomic_output, check_output_dir
+    from handdyn.plots import plot_torque_against_force, save_figure
+
+    out = check_output_dir(args.out, args.force)
+    hand = _load_hand(args)
+    q = hand.posture(args.posture)
+    forces = np.linspace(0.0, args.max_force, 21)
+    time = np.linspace(0.0, 1.0, 8)
+    torques = np.array([inverse_dynamics(hand, time, np.tile(q, (time.size, 1)), pinch_force=f).values[3]
+                        for f in forces])
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_output(out / "pinch_torques.csv") as handle:
+        handle.write("force_N," + ",".join(hand.joint_names) + "\n")
+        for f, row in zip(forces, torques):
+            handle.write(f"{f:.6g}," + ",".join(f"{v:.10g}" for v in row) + "\n")
+    save_figure(plot_torque_against_force(forces, torques, hand, f"joint torques holding a lateral pinch ({args.posture})"),
+                out / "pinch_torques.png")
+    k = int(np.argmax(np.abs(torques[-1])))
+    print(f"wrote {out}/pinch_torques.csv and .png: at {args.max_force:g} N the largest torque is "
+          f"{1e3 * torques[-1, k]:.1f} N mm ({hand.joint_names[k]})")
     return 0
 
 
@@ -90,6 +150,7 @@ def cmd_simulate(args) -> int:
         hand, torques.time, torques, _initial_state(hand, args.q0, "--q0"),
         _initial_state(hand, args.v0, "--v0"), gravity=args.gravity, integrator=args.integrator,
         interpolation=args.interpolation, substeps=args.substeps, stride=args.stride,
+        passive=_passive(hand, args.passive),
     )
     result.q.write_csv(out)
     print(
@@ -320,6 +381,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--derivatives", choices=DERIVATIVE_SCHEMES, default="spline",
                    help="velocity/acceleration scheme (default: quintic spline)")
     p.add_argument("--gravity", action="store_true", help="gravity on (-9.81 m/s^2 along -z of the palm frame)")
+    p.add_argument("--passive", nargs="?", const=DEFAULT_PASSIVE, metavar="FILE",
+                   help="passive joint elements (default parameters, or a TOML file): writes the active torques")
+    p.add_argument("--passive-out", metavar="PASSIVE.csv", help="where the passive torques go (default: OUT_passive.csv)")
+    p.add_argument("--pinch-force", metavar="N|FORCE.csv",
+                   help="a lateral pinch force between thumb and index, in N (or a CSV with time,force)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_torques)
 
@@ -332,6 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default="akima")
     p.add_argument("--substeps", type=int, default=1, help="RK4 steps per torque sample interval")
     p.add_argument("--stride", type=int, default=1, help="torque sample intervals per RK4 step (faster, coarser)")
+    p.add_argument("--passive", nargs="?", const=DEFAULT_PASSIVE, metavar="FILE",
+                   help="add passive joint elements (default parameters, or a TOML file) to the torques")
     p.add_argument("--gravity", action="store_true", help="gravity on (-9.81 m/s^2 along -z of the palm frame)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_simulate)
@@ -367,6 +435,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", metavar="RECORDING")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("pinch", help="joint torques that hold a lateral pinch, against the pinch force")
+    p.add_argument("--out", default="pinch", help="output folder (default: ./pinch)")
+    p.add_argument("--max-force", type=float, default=20.0, help="largest pinch force [N] (default 20)")
+    p.add_argument("--posture", default="lateral_pinch", help="the posture held (default lateral_pinch)")
+    p.add_argument("--force", action="store_true", help="overwrite results in a non-empty --out")
+    p.set_defaults(func=cmd_pinch)
 
     p = sub.add_parser("ik", help="marker-based inverse kinematics of a recording (all markers at once)")
     p.add_argument("recording", metavar="RECORDING")

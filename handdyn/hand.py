@@ -39,6 +39,7 @@ class Hand:
         joint_names: Names of the configuration vector entries, in order.
         digits: Digit name to its joint names, proximal to distal (for the packaged hand).
         postures: Posture name to joint angles in [rad] (``initial``, ``lateral_pinch``).
+        parameters: The parameter table, for the packaged hand (None for another URDF).
     """
 
     model: pin.Model
@@ -124,9 +125,11 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
         raise InputError(f"{path}: expected single-DOF joints (nq == nv), got nq={model.nq}, nv={model.nv}")
     names = tuple(model.names[1:])
     if names == JOINT_NAMES:
-        parameters = load_parameters()
+        table = load_parameters()
+        # The parameter table describes the packaged hand only (a subject's URDF has its own sizes).
+        parameters = table if path.resolve() == default_urdf_path().resolve() else None
         digits = dict(DIGIT_JOINTS)
-        postures = dict(parameters.postures)
+        postures = dict(table.postures)
     else:
         parameters, digits = None, {}
         postures = {"initial": np.zeros(model.nq)}

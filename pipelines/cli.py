@@ -113,6 +113,25 @@ def cmd_torques(args) -> int:
     return 0
 
 
+def cmd_scale(args) -> int:
+    from handdyn.files import atomic_write_text, check_writable
+    from handdyn.markerset import MAPPING_FILE, load_mapping
+    from handdyn.scaling import subject_urdf
+
+    out = check_writable(args.out, args.force)
+    mapping_path = Path(args.markers) if args.markers else Path(args.recording).parent / MAPPING_FILE
+    mapping = load_mapping(mapping_path) if (args.markers or mapping_path.is_file()) else None
+    urdf, ratios = subject_urdf(args.recording, mapping, args.body_mass)
+    atomic_write_text(out, urdf)
+    from handdyn.hand import load_hand
+
+    subject = load_hand(out)
+    print(f"wrote {out}: index x{ratios['index_proximal']:.3f}/{ratios['index_middle']:.3f}/{ratios['index_distal']:.3f}, "
+          f"thumb x{ratios['thumb_metacarpal']:.3f}/{ratios['thumb_proximal']:.3f}/{ratios['thumb_distal']:.3f}, "
+          f"palm x{ratios['palm']:.3f}; hand mass {subject.total_mass * 1e3:.1f} g")
+    return 0
+
+
 def cmd_pinch(args) -> int:
     from handdyn.dynamics import inverse_dynamics
     from handdyn.files import atomic_output, check_output_dir
@@ -218,6 +237,7 @@ def cmd_validate(args) -> int:
         hand, args.data_dir, args.out, overwrite=args.force, markers=args.markers,
         config_path=args.config, max_gap=args.max_gap, start=args.start, jobs=args.jobs,
         scheduler=args.scheduler, resume=args.resume, method=args.method, export=args.export,
+        scaled=True if args.scaled else None,
     )
     ok = len(run.results) - len(run.failed)
     print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
@@ -415,6 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=("plane", "ik"),
                    help="joint angles by the paper's plane projection (default) or inverse kinematics")
     p.add_argument("--export", choices=("opensim",), help="also write OpenSim .mot/.sto/.trc files")
+    p.add_argument("--scaled", action="store_true",
+                   help="also run each recording on the subject's own scaled model with the raw angles")
     p.add_argument("--jobs", type=int, help="recordings processed in parallel (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--resume", action="store_true",
@@ -435,6 +457,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", metavar="RECORDING")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("scale", help="a URDF of the subject's own hand, scaled from a recording's markers")
+    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("--out", required=True, metavar="SUBJECT.urdf")
+    p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
+    p.add_argument("--body-mass", type=float, metavar="KG", help="set the hand's mass to 0.6 %% of this body mass")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_scale)
 
     p = sub.add_parser("pinch", help="joint torques that hold a lateral pinch, against the pinch force")
     p.add_argument("--out", default="pinch", help="output folder (default: ./pinch)")

@@ -26,6 +26,7 @@ from handdyn.errors import HanddynError, InputError
 from handdyn.files import atomic_output, atomic_write_text, check_output_dir
 from handdyn.hand import Hand
 from handdyn.ik import ik_from_recording
+from handdyn.scaling import subject_urdf
 from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
 from handdyn.metrics import JointMetrics
 from handdyn.markerset import DEFAULT_MAX_GAP, MAPPING_FILE, fill_gaps, find_markers, load_mapping
@@ -104,6 +105,31 @@ def initial_velocity(expected: TimeSeries, dynamics: dict) -> np.ndarray | None:
     return joint_derivatives(expected.time, expected.values, dynamics["derivatives"])[0][0]
 
 
+def raw_expected(hand: Hand, angles: TimeSeries) -> TimeSeries:
+    """The 15 joint angles straight from the measured ones, without normalisation: the thumb and
+    index as measured (the TMC angle from its value in the first frame, since Barroso's frame
+    measures it from another zero), the middle, ring and small fingers as the index."""
+    q = np.zeros((len(angles), hand.nq))
+    for joint in MEASURED_JOINTS:
+        values = angles.column(joint)
+        q[:, hand.joint_index(joint)] = values - values[0] if joint == "thumb_tmc" else values
+    for finger in FOLLOWING_FINGERS:
+        for level in ("mcp", "pip", "dip"):
+            q[:, hand.joint_index(f"{finger}_{level}")] = angles.column(f"index_{level}")
+    return TimeSeries(angles.time, q, hand.joint_names, "rad")
+
+
+def _hand_from_text(urdf: str) -> Hand:
+    import tempfile
+
+    from handdyn.hand import load_hand
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "subject.urdf"
+        path.write_text(urdf)
+        return load_hand(path)
+
+
 @dataclass
 class RecordingResult:
     name: str
@@ -114,6 +140,10 @@ class RecordingResult:
     plane_angles: TimeSeries | None = None  # with method "ik": the paper's angles, for comparison
     ik_rms_error_m: float = float("nan")
     method_difference_deg: dict = field(default_factory=dict)
+    scaled_run: DynamicsRun | None = None  # with "scaled": the subject's own model, raw angles
+    scaled_metrics: list = field(default_factory=list)
+    scale_ratios: dict = field(default_factory=dict)
+    subject_urdf: str | None = None
     seconds: float = 0.0
     error: str | None = None
     tmc_pinch_rad: float = float("nan")
@@ -154,6 +184,12 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
         expected = expected_from_angles(hand, result.angles, processing["from_posture"], processing["to_posture"])
         result.run = run_dynamics(hand, expected, config["dynamics"], v0=initial_velocity(expected, config["dynamics"]))
         result.metrics = result.run.metrics
+        if processing.get("scaled", False):
+            result.subject_urdf, result.scale_ratios = subject_urdf(path, mapping)
+            subject = _hand_from_text(result.subject_urdf)
+            raw = raw_expected(subject, result.angles)
+            result.scaled_run = run_dynamics(subject, raw, config["dynamics"], v0=initial_velocity(raw, config["dynamics"]))
+            result.scaled_metrics = result.scaled_run.metrics
         result.tmc_pinch_rad = float(result.run.simulation.q.column("thumb_tmc")[-1])
     except HanddynError as error:
         result.error = str(error)
@@ -190,6 +226,9 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
         save_figure(plot_joints(result.plane_angles, result.angles, MEASURED_JOINTS,
                                 f"{result.name}: plane projection (blue) vs inverse kinematics (red)"),
                     folder / "methods.png")
+    if result.scaled_run is not None:
+        atomic_write_text(folder / "scaled" / "subject.urdf", result.subject_urdf)
+        write_dynamics_files(result.scaled_run, folder / "scaled")
     if export == "opensim":
         from handdyn.markerset import find_markers
         from handdyn.opensim import write_storage, write_trc
@@ -283,6 +322,26 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         table(["recording", "paper time [s]", "handdyn time [s]", "paper Q1 [rad]", "handdyn Q1 [rad]",
                "within Barroso", "within Leon"], rows),
     ]))
+    scaled = [r for r in ok if r.scaled_metrics]
+    if scaled:
+        rows = []
+        for r in scaled:
+            plain = {m.joint: m for m in r.metrics}
+            for m in r.scaled_metrics:
+                if m.joint in MEASURED_JOINTS:
+                    p = plain[m.joint]
+                    rows.append([r.name, m.joint, f"{p.r:.4f}", f"{m.r:.4f}", f"{p.endpoint_difference_percent:.3g}",
+                                 f"{m.endpoint_difference_percent:.3g}", f"{np.degrees(p.obtained_final_rad):.1f}",
+                                 f"{np.degrees(m.obtained_final_rad):.1f}"])
+        sections.append(("Normalised to the generic model (the paper) vs the subject's own scaled model", [
+            paragraph("Scaled: each subject's model scaled from the markers (handdyn.scaling; "
+                      "NAME/scaled/subject.urdf), driven by the raw measured angles, no normalisation."),
+            table(["recording", "scale: index proximal", "thumb metacarpal", "palm"], [
+                [r.name] + [f"{r.scale_ratios[k]:.3f}" for k in ("index_proximal", "thumb_metacarpal", "palm")]
+                for r in scaled]),
+            table(["recording", "joint", "r normalised", "r scaled", "end-point diff. normalised [%]",
+                   "end-point diff. scaled [%]", "final angle normalised [deg]", "final angle scaled [deg]"], rows),
+        ]))
     compared = [r for r in ok if r.method_difference_deg]
     if compared:
         sections.append(("Inverse kinematics vs the paper's plane projection", [
@@ -381,7 +440,9 @@ def _resumed(path: Path, folder: Path, fingerprint: dict) -> RecordingResult | N
     return RecordingResult(path.stem, path, metrics=metrics, seconds=saved["seconds"],
                            tmc_pinch_rad=saved["tmc_pinch_rad"], resumed=True,
                            ik_rms_error_m=saved.get("ik_rms_error_m", float("nan")),
-                           method_difference_deg=saved.get("method_difference_deg", {}))
+                           method_difference_deg=saved.get("method_difference_deg", {}),
+                           scaled_metrics=[JointMetrics(**m) for m in saved.get("scaled_metrics", [])],
+                           scale_ratios=saved.get("scale_ratios", {}))
 
 
 def process_recording(task: tuple) -> RecordingResult:
@@ -401,8 +462,9 @@ def process_recording(task: tuple) -> RecordingResult:
             "fingerprint": fingerprint, "seconds": result.seconds, "tmc_pinch_rad": result.tmc_pinch_rad,
             "metrics": [asdict(m) for m in result.metrics], "ik_rms_error_m": result.ik_rms_error_m,
             "method_difference_deg": result.method_difference_deg,
+            "scaled_metrics": [asdict(m) for m in result.scaled_metrics], "scale_ratios": result.scale_ratios,
         }, indent=1))
-    return replace(result, angles=None, run=None, plane_angles=None)
+    return replace(result, angles=None, run=None, plane_angles=None, scaled_run=None, subject_urdf=None)
 
 
 def remove_partial_files(out: Path) -> int:
@@ -444,7 +506,8 @@ def validate(
     hand: Hand, data_dir: str | Path, out: str | Path | None = None, *, overwrite: bool = False,
     markers: str | Path | None = None, config_path: str | Path | None = None, max_gap: int | None = None,
     start: str | None = None, jobs: int | None = None, scheduler: str | None = None,
-    resume: bool = False, method: str | None = None, export: str | None = None, progress=print,
+    resume: bool = False, method: str | None = None, export: str | None = None, scaled: bool | None = None,
+    progress=print,
 ) -> ValidationRun:
     """``handdyn validate``: every recording of ``data_dir`` -> ``out`` (see the module docstring).
 
@@ -466,6 +529,8 @@ def validate(
         config["dynamics"]["start"] = start
     if method is not None:
         config["processing"]["method"] = method
+    if scaled is not None:
+        config["processing"]["scaled"] = scaled
     if export is not None:
         config.setdefault("output", {})["export"] = export
     mapping_path = Path(markers) if markers else data_dir / MAPPING_FILE

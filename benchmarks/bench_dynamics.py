@@ -15,6 +15,8 @@ runs in this one process (cohorts: one run each), on this machine, in the same r
    ``rneaInParallel``, the whole ``handdyn.inverse_dynamics`` (spline derivatives + RNEA), and
    MuJoCo's ``mj_inverse`` in a loop.
 3. ``handdyn validate`` of one sample recording, by stage.
+5. The same forward simulation with passive joint elements, and inverse dynamics with a 10 N
+   pinch force and with passive elements (issue: what the extensions cost).
 4. A cohort of ``--trials`` recordings (the six sample recordings, cycled), computed without
    writing files, on 1 and 2 worker processes: trials per second.
 """
@@ -175,6 +177,35 @@ def inverse_table(hand, t, q, repeats, mj):
     return rows
 
 
+def extension_table(hand, t, q, repeats):
+    from handdyn.passive import load_passive
+
+    passive = load_passive(hand)
+    rows = [
+        {"case": "inverse_dynamics with a 10 N pinch force", "seconds": median_seconds(
+            lambda: handdyn.inverse_dynamics(hand, t, q, pinch_force=10.0), repeats)},
+        {"case": "inverse_dynamics with passive elements", "seconds": median_seconds(
+            lambda: handdyn.inverse_dynamics(hand, t, q, passive=passive), repeats)},
+    ]
+    active = handdyn.inverse_dynamics(hand, t, q, passive=passive)
+    v0 = joint_derivatives(t, q)[0][0]
+    reference = handdyn.simulate(hand, t, active, q[0], v0, integrator="adaptive", rtol=1e-10, atol=1e-12,
+                                 passive=passive).q.values[-1]
+    for stride in STRIDES:
+        try:
+            result = handdyn.simulate(hand, t, active, q[0], v0, stride=stride, passive=passive)
+        except handdyn.SimulationError:
+            continue
+        error = float(np.abs(result.q.values[-1] - reference).max())
+        if error <= TOLERANCE:
+            rows.append({"case": "simulate, RK4, with passive elements", "stride": stride,
+                         "evaluations": result.evaluations, "endpoint_error_rad": error,
+                         "seconds": median_seconds(lambda: handdyn.simulate(hand, t, active, q[0], v0, stride=stride,
+                                                                            passive=passive), repeats)})
+            break
+    return rows
+
+
 def validate_stages(hand, recording: Path, repeats: int):
     from handdyn.markerset import fill_gaps, find_markers
     from handdyn.marker_angles import joint_angles
@@ -261,6 +292,11 @@ def main() -> int:
     print(f"\n2. Inverse dynamics, {t.size} samples")
     for r in inverse:
         print(f"{r['case']:<80} {1e3 * r['seconds']:>8.2f} ms")
+    extensions = extension_table(hand, t, q, args.repeats)
+    print("\n5. Extensions (passive elements, pinch force)")
+    for r in extensions:
+        extra = f" (stride {r['stride']}, {r['evaluations']} ABA calls, error {r['endpoint_error_rad']:.1e} rad)" if "stride" in r else ""
+        print(f"{r['case']:<60} {1e3 * r['seconds']:>8.1f} ms{extra}")
     stages = validate_stages(hand, ROOT / "data" / "subject1.csv", args.repeats)
     print("\n3. handdyn validate, one sample recording (600 frames), by stage")
     for name, seconds in stages.items():
@@ -272,7 +308,7 @@ def main() -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({
         "machine": machine, "forward": forward, "inverse": inverse, "validate_stages_s": stages,
-        "cohort_trials_per_s": throughput, "trials": args.trials,
+        "cohort_trials_per_s": throughput, "trials": args.trials, "extensions": extensions,
     }, indent=2))
     print(f"\nwrote {args.out}")
     return 0

@@ -100,7 +100,9 @@ class HandParameters:
 
 
 def _posture_vector(entry: dict) -> np.ndarray:
-    degrees = list(entry["thumb"]) + list(entry["fingers"]) * len(FINGERS)
+    degrees = list(entry["thumb"])
+    for finger in FINGERS:
+        degrees += list(entry.get(finger, entry["fingers"]))
     return np.radians(np.asarray(degrees, dtype=float))
 
 

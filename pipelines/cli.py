@@ -52,7 +52,7 @@ def cmd_verify(args) -> int:
     from pipelines.verification import verify
 
     hand = _load_hand(args)
-    result, files = verify(hand, args.out, overwrite=args.force, config_path=args.config)
+    result, files = verify(hand, args.out, overwrite=args.force, config_path=args.config, posture=args.posture)
     worst = max(result.metrics, key=lambda m: m.endpoint_difference_percent)
     print(
         f"verification: {len(result.metrics)} joints, end-point difference max "
@@ -392,6 +392,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("verify", help="the paper's verification: sigmoid kinematics -> RNEA -> ABA -> Table 2")
     p.add_argument("--out", default="verification", help="output folder (default: ./verification)")
     p.add_argument("--config", help="verification parameters TOML (default: the paper's)")
+    p.add_argument("--posture", help="the posture the motion goes to (default lateral_pinch; also tip_pinch, "
+                   "tripod_pinch, cylindrical_grasp)")
     p.add_argument("--force", action="store_true", help="overwrite results in a non-empty --out")
     p.set_defaults(func=cmd_verify)
 

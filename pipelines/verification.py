@@ -146,9 +146,16 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> l
     return files + [out / n for n in ("angles.png", "torques.png", "animation.html", "report.html")]
 
 
-def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: str | Path | None = None):
-    """``handdyn verify``: check the output folder, run, write. Returns (result, files)."""
+def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: str | Path | None = None,
+           posture: str | None = None):
+    """``handdyn verify``: check the output folder, run, write. Returns (result, files).
+
+    ``posture``: the posture the motion goes to instead of the configured one (lateral_pinch).
+    """
     out = check_output_dir(out, overwrite)
     config = load_config(config_path)
+    if posture is not None:
+        hand.posture(posture)  # an unknown name is an error before anything runs
+        config["kinematics"]["to_posture"] = posture
     result = run_verification(hand, config)
     return result, write_outputs(result, hand, config, out)

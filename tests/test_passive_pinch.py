@@ -129,3 +129,48 @@ def test_no_pinch_and_no_passive_is_the_plain_rnea(hand):
     plain = handdyn.inverse_dynamics(hand, t, q)
     zero = handdyn.inverse_dynamics(hand, t, q, pinch_force=0.0)
     assert np.allclose(zero.values, plain.values, rtol=1e-12, atol=1e-18)
+
+
+GRASP_CONTACTS = {"tip_pinch": ("index",), "tripod_pinch": ("index", "middle")}
+
+
+@pytest.mark.parametrize("posture", ["cylindrical_grasp", "tip_pinch", "tripod_pinch"])
+def test_the_grasp_postures(hand, posture):
+    q = hand.posture(posture)
+    lower, upper = hand.limits
+    assert np.all(lower <= q) and np.all(q <= upper)
+    if posture == "cylindrical_grasp":  # Hume et al. 1990 functional flexion, typed here
+        assert np.allclose(np.degrees(q[3:6]), [61, 60, 39]) and np.allclose(np.degrees(q[1:3]), [21, 18])
+        return
+    robot = yourdfpy.URDF.load(str(ROOT / "urdf" / "right_hand.urdf"))
+    robot.update_cfg(dict(zip(JOINTS, q)))
+    thumb = robot.get_transform("thumb_tip")[:3, 3]
+    for finger in GRASP_CONTACTS[posture]:
+        pads = (TABLE1["thumb_distal"][2] + TABLE1[f"{finger}_distal"][2]) / 2 * 1e-3
+        gap = np.linalg.norm(robot.get_transform(f"{finger}_tip")[:3, 3] - thumb) - pads
+        assert abs(gap) < 0.5e-3, (finger, gap)  # the pads touch
+
+
+def test_the_grasps_are_what_their_script_computes(hand):
+    from pipelines.make_grasps import GRASPS, solve
+
+    for name, fingers in GRASPS.items():
+        assert np.allclose(np.degrees(solve(hand, fingers)), np.degrees(hand.posture(name)), atol=0.051), name
+
+
+@pytest.mark.parametrize("posture", ["tip_pinch", "cylindrical_grasp"])
+def test_verify_runs_for_other_grasps(tmp_path, posture):
+    from pipelines.cli import main
+
+    assert main(["verify", "--posture", posture, "--out", str(tmp_path / posture)]) == 0
+    import csv
+
+    with open(tmp_path / posture / "metrics.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert all(float(r["endpoint_difference_percent"]) <= 0.1 and float(r["r"]) >= 0.9999 for r in rows)
+    final = np.array([float(r["expected_final_rad"]) for r in rows])
+    assert final == pytest.approx(0.834 * hand_posture(posture), rel=2e-3)
+
+
+def hand_posture(name):
+    return handdyn.load_hand().posture(name)

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
 from scipy.interpolate import Akima1DInterpolator, make_interp_spline
 
 from handdyn.errors import InputError, SimulationError
@@ -279,6 +278,8 @@ def _rk4(model, data, time, q0, v0, torque, substeps, stride, names, passive=Non
 
 
 def _adaptive(model, data, time, q0, v0, torque, rtol, atol, names, passive=None):
+    from scipy.integrate import solve_ivp  # imported here: it costs a command line 0.3 s to load
+
     nq = q0.size
     aba = _dynamics(model, data, passive)
 

@@ -56,6 +56,12 @@ def load_mapping(path: str | Path) -> dict[str, str]:
     return mapping
 
 
+def resolve_mapping(explicit: str | Path | None, folder: str | Path) -> dict[str, str] | None:
+    """The mapping to use: the file given, else ``markers.toml`` in ``folder`` if there is one."""
+    path = Path(explicit) if explicit else Path(folder) / MAPPING_FILE
+    return load_mapping(path) if (explicit or path.is_file()) else None
+
+
 def find_markers(
     recording: Recording, mapping: dict[str, str] | None = None, names=PAPER_MARKERS
 ) -> dict[str, np.ndarray]:

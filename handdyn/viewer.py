@@ -23,7 +23,6 @@ import io
 from pathlib import Path
 
 import meshcat
-import meshcat.geometry as mg
 import meshcat.transformations as tf
 import numpy as np
 import pinocchio as pin

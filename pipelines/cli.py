@@ -115,12 +115,11 @@ def cmd_torques(args) -> int:
 
 def cmd_scale(args) -> int:
     from handdyn.files import atomic_write_text, check_writable
-    from handdyn.markerset import MAPPING_FILE, load_mapping
+    from handdyn.markerset import resolve_mapping
     from handdyn.scaling import subject_urdf
 
     out = check_writable(args.out, args.force)
-    mapping_path = Path(args.markers) if args.markers else Path(args.recording).parent / MAPPING_FILE
-    mapping = load_mapping(mapping_path) if (args.markers or mapping_path.is_file()) else None
+    mapping = resolve_mapping(args.markers, Path(args.recording).parent)
     urdf, ratios = subject_urdf(args.recording, mapping, args.body_mass)
     atomic_write_text(out, urdf)
     from handdyn.hand import load_hand
@@ -248,13 +247,12 @@ def cmd_validate(args) -> int:
 
 def cmd_angles(args) -> int:
     from handdyn.files import check_writable
-    from handdyn.markerset import MAPPING_FILE, load_mapping
+    from handdyn.markerset import resolve_mapping
     from pipelines.validation import load_config, smoothed_angles
 
     out = check_writable(args.out, args.force)
     processing = load_config(args.config)["processing"]
-    mapping_path = Path(args.markers) if args.markers else Path(args.recording).parent / MAPPING_FILE
-    mapping = load_mapping(mapping_path) if (args.markers or mapping_path.is_file()) else None
+    mapping = resolve_mapping(args.markers, Path(args.recording).parent)
     max_gap = args.max_gap if args.max_gap is not None else int(processing["max_gap_frames"])
     angles = smoothed_angles(
         args.recording, mapping, max_gap, float(processing["smoothing_p"]), bool(processing["normalize_abscissa"])
@@ -280,14 +278,13 @@ def cmd_inspect(args) -> int:
 def cmd_ik(args) -> int:
     from handdyn.files import atomic_output, check_writable
     from handdyn.ik import ik_from_recording
-    from handdyn.markerset import MAPPING_FILE, load_mapping
+    from handdyn.markerset import resolve_mapping
     from pipelines.validation import load_config
 
     out = check_writable(args.out, args.force)
     errors_out = check_writable(args.errors, args.force) if args.errors else None
     hand = _load_hand(args)
-    mapping_path = Path(args.markers) if args.markers else Path(args.recording).parent / MAPPING_FILE
-    mapping = load_mapping(mapping_path) if (args.markers or mapping_path.is_file()) else None
+    mapping = resolve_mapping(args.markers, Path(args.recording).parent)
     p = None if args.no_smoothing else float(load_config(args.config)["processing"]["smoothing_p"])
     result = ik_from_recording(hand, args.recording, mapping, args.marker_set, p)
     result.angles.write_csv(out)

@@ -29,7 +29,7 @@ from handdyn.ik import ik_from_recording
 from handdyn.scaling import subject_urdf
 from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
 from handdyn.metrics import JointMetrics
-from handdyn.markerset import DEFAULT_MAX_GAP, MAPPING_FILE, fill_gaps, find_markers, load_mapping
+from handdyn.markerset import DEFAULT_MAX_GAP, fill_gaps, find_markers, resolve_mapping
 from handdyn.plots import plot_joints, save_figure
 from handdyn.recordings import RECORDING_SUFFIXES, read_recording
 from handdyn.report import image, link, paragraph, table, write_report
@@ -230,7 +230,6 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
         atomic_write_text(folder / "scaled" / "subject.urdf", result.subject_urdf)
         write_dynamics_files(result.scaled_run, folder / "scaled")
     if export == "opensim":
-        from handdyn.markerset import find_markers
         from handdyn.opensim import write_storage, write_trc
         from handdyn.recordings import read_recording
 
@@ -533,8 +532,7 @@ def validate(
         config["processing"]["scaled"] = scaled
     if export is not None:
         config.setdefault("output", {})["export"] = export
-    mapping_path = Path(markers) if markers else data_dir / MAPPING_FILE
-    mapping = load_mapping(mapping_path) if (markers or mapping_path.is_file()) else None
+    mapping = resolve_mapping(markers, data_dir)
     urdf = str(hand.urdf_path)
     tasks = [(urdf, str(path), config, mapping, str(out), resume) for path in recordings]
     jobs = jobs or os.cpu_count() or 1

@@ -12,7 +12,6 @@ point is 83 % of the way to the pinch posture. All parameters are in verificatio
 from __future__ import annotations
 
 import time as clock
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

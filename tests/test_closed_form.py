@@ -7,7 +7,6 @@ digit's plane orientation (for gravity) comes from yourdfpy's kinematics of the 
 """
 
 import functools
-import math
 
 import numpy as np
 import pinocchio as pin

@@ -5,7 +5,6 @@ marker names, text in number cells, huge values, BOM, Windows line endings, bina
 nastiest cases found are kept in tests/fuzz_corpus/ and replayed as regression tests.
 """
 
-import math
 import tomllib
 
 import numpy as np

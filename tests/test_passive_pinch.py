@@ -10,7 +10,6 @@ import yourdfpy
 import handdyn
 from conftest import ROOT
 from handdyn.passive import PassiveElements, load_passive
-from handdyn.pinch import lateral_pinch_contact
 from paper_values import JOINTS, TABLE1
 
 SINGLE_JOINT = """<?xml version="1.0"?>

@@ -1,6 +1,5 @@
 """Readers of Motive CSV (1.1, 1.21-1.25), C3D (ezc3d) and TRC, written as those programs write them."""
 
-import math
 
 import numpy as np
 import pytest

@@ -1,7 +1,6 @@
 """The verification reproduces the paper's recipe, and ABA undoes RNEA on it (Table 2)."""
 
 import csv
-import math
 
 import numpy as np
 import pytest

@@ -1,16 +1,13 @@
 """The hand in the browser: offline HTML animations and the live meshcat server, checked in
 headless Chromium (the screenshots are kept in test-artifacts/)."""
 
-import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
 import time
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from conftest import ARTIFACTS, screenshot

@@ -20,8 +20,10 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 from handdyn.errors import InputError
+from handdyn.hand import load_hand
 from handdyn.markerset import find_markers
 from handdyn.model_markers import load_marker_set
 from handdyn.parameters import FINGERS, HandParameters, load_parameters
@@ -53,16 +55,13 @@ def measure(markers: dict[str, np.ndarray]) -> dict[str, float]:
 
 
 def model_palm_length(marker_set=None) -> float:
-    markers = load_marker_set(marker_set)
-    rsp = markers["RSP"].offset  # on the palm: its offset is its position in the palm frame
-    from handdyn.hand import load_hand
-    import pinocchio as pin
-
+    """RSP to IMCP on the packaged model [m]: RSP sits on the palm (its offset is its position
+    in the palm frame), IMCP on the index MCP centre."""
     hand = load_hand()
     data = hand.model.createData()
     pin.forwardKinematics(hand.model, data, np.zeros(hand.nq))
     imcp = data.oMi[hand.model.getJointId("index_mcp")].translation
-    return float(np.linalg.norm(rsp - imcp))
+    return float(np.linalg.norm(load_marker_set(marker_set)["RSP"].offset - imcp))
 
 
 def scale_parameters(params: HandParameters, lengths: dict[str, float], palm_model: float,

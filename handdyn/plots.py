@@ -14,6 +14,14 @@ from handdyn.timeseries import TimeSeries
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
+def _decorate(ax, title: str, xlabel: str, ylabel: str, legend_size: int, ncol: int = 1) -> None:
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=legend_size, ncol=ncol)
+
+
 def _digit_axes(digits: dict[str, tuple[str, ...]], title: str) -> tuple[Figure, list]:
     fig = Figure(figsize=(11, 2.2 + 2.0 * ((len(digits) + 1) // 2)), layout="constrained")
     rows = (len(digits) + 1) // 2
@@ -32,11 +40,7 @@ def plot_expected_vs_obtained(
             ax.plot(expected.time, np.degrees(expected.column(joint)), color=colour, label=f"{joint} expected")
             ax.plot(obtained.time, np.degrees(obtained.column(joint)), color=colour, linestyle="--",
                     label=f"{joint} obtained")
-        ax.set_title(digit)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("angle [deg]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
+        _decorate(ax, digit, "time [s]", "angle [deg]", legend_size=7, ncol=2)
     return fig
 
 
@@ -49,11 +53,7 @@ def plot_joints(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, .
         ax = fig.add_subplot(1, len(joints), k + 1)
         ax.plot(expected.time, np.degrees(expected.column(joint)), color="tab:blue", label="expected")
         ax.plot(obtained.time, np.degrees(obtained.column(joint)), color="tab:red", linestyle="--", label="obtained")
-        ax.set_title(joint)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("angle [deg]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _decorate(ax, joint, "time [s]", "angle [deg]", legend_size=8)
     return fig
 
 
@@ -63,11 +63,7 @@ def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title:
     for ax, (digit, joints) in zip(axes, digits.items()):
         for joint, colour in zip(joints, JOINT_COLOURS):
             ax.plot(torques.time, 1e3 * torques.column(joint), color=colour, label=joint)
-        ax.set_title(digit)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("torque [N mm]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        _decorate(ax, digit, "time [s]", "torque [N mm]", legend_size=7)
     return fig
 
 
@@ -80,11 +76,7 @@ def plot_torque_against_force(forces: np.ndarray, torques: np.ndarray, hand, tit
         ax = fig.add_subplot(1, 2, k + 1)
         for joint, colour in zip(hand.digits[digit], JOINT_COLOURS):
             ax.plot(forces, 1e3 * torques[:, hand.joint_index(joint)], color=colour, marker="o", ms=3, label=joint)
-        ax.set_title(digit)
-        ax.set_xlabel("pinch force [N]")
-        ax.set_ylabel("joint torque [N mm]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        _decorate(ax, digit, "pinch force [N]", "joint torque [N mm]", legend_size=8)
     return fig
 
 

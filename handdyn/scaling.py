@@ -17,6 +17,7 @@ scaled proportions.
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +55,7 @@ def measure(markers: dict[str, np.ndarray]) -> dict[str, float]:
     return lengths
 
 
+@lru_cache(maxsize=4)
 def model_palm_length(marker_set=None) -> float:
     """RSP to IMCP on the packaged model [m]: RSP sits on the palm (its offset is its position
     in the palm frame), IMCP on the index MCP centre."""

@@ -241,7 +241,14 @@ def read_motive_csv(path: str | Path) -> Recording:
     rigid_bodies = {}
     rotation_type = meta.get("Rotation Type", "Quaternion")
     for name, entry in rigid.items():
-        order = ("X", "Y", "Z", "W") if len(entry["Rotation"]) == 4 else tuple(entry["Rotation"])
+        axes_found = set(entry["Rotation"])
+        if axes_found == {"X", "Y", "Z", "W"}:
+            order = ("X", "Y", "Z", "W")
+        elif axes_found <= {"X", "Y", "Z"}:
+            order = tuple(a for a in "XYZ" if a in axes_found)
+        else:
+            raise InputError(f"rigid body '{name}' has rotation columns {sorted(axes_found)}, expected X, Y, Z "
+                             "(Euler) or X, Y, Z, W (quaternion)", path=where)
         rigid_bodies[name] = {
             "position": np.column_stack([entry["Position"].get(a, np.full(len(body), np.nan)) for a in "XYZ"]),
             "rotation": np.column_stack([entry["Rotation"][a] for a in order]) if order else np.empty((len(body), 0)),

@@ -5,6 +5,7 @@ marker names, text in number cells, huge values, BOM, Windows line endings, bina
 nastiest cases found are kept in tests/fuzz_corpus/ and replayed as regression tests.
 """
 
+import os
 import tomllib
 
 import numpy as np
@@ -20,7 +21,9 @@ from paper_values import JOINTS
 from pipelines.common import load_toml
 
 CORPUS = ROOT / "tests" / "fuzz_corpus"
-FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# CI replays one fixed set of examples (a red CI blocks everything); local runs explore new ones.
+FUZZ = settings(max_examples=150, deadline=None, derandomize=bool(os.environ.get("CI")),
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 MOTIVE = "\n".join([
     "Format Version,1.23,Take Name,t,Capture Frame Rate,120.000000,Export Frame Rate,120.000000,"

@@ -25,6 +25,8 @@ All positions in [m], shape (N, 3); angles in [rad], shape (N,).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from handdyn.timeseries import TimeSeries
@@ -58,18 +60,68 @@ def tmc_angle(tmcd: np.ndarray, tmcv: np.ndarray, rsp: np.ndarray, tmcp: np.ndar
     return np.arctan2(_dot(v1, x), _dot(v1, z))
 
 
+def unwrap_tmc(angle: np.ndarray) -> np.ndarray:
+    """The TMC angle made continuous across its +-pi wrap (atan2's branch cut)."""
+    return np.unwrap(angle)
+
+
+@dataclass(frozen=True)
+class MeasuredAngles:
+    """Raw joint angles of a recording and how well each sign was defined.
+
+    Attributes:
+        angles: Joint angles in [rad] (channels: the joints the protocol could compute).
+        sign_conditioning: Joint -> the fraction of frames, among those where the joint is bent
+            more than :data:`BENT_RAD`, whose plane normal is within 17 degrees of perpendicular to
+            the sign reference (|n . a| < :data:`ILL_CONDITIONED` |n| |a|): there the sign is
+            decided by noise.
+    """
+
+    angles: TimeSeries
+    sign_conditioning: dict[str, float]
+
+
+BENT_RAD = np.radians(5.0)
+ILL_CONDITIONED = 0.3  # |cos| of the angle between plane normal and sign reference
+
+
+def protocol_angles(builder, protocol, time: np.ndarray, joints=None) -> MeasuredAngles:
+    """The protocol's joint angles from its points (a :class:`handdyn.protocols.PointBuilder`)."""
+    columns, names, conditioning = [], [], {}
+    wanted = protocol.joints if joints is None else [j for j in joints if j in protocol.joints]
+    for joint in wanted:
+        if joint == "thumb_tmc" and joint not in protocol.angles:
+            t = protocol.tmc
+            values = unwrap_tmc(tmc_angle(builder.point(t["dorsal"]), builder.point(t["ventral"]),
+                                          builder.point(t["radial"]), builder.point(t["metacarpal"])))
+        else:
+            d = protocol.angles[joint]
+            a, b = builder.point(d.proximal[0]), builder.point(d.proximal[1])
+            c, e = builder.point(d.distal[0]), builder.point(d.distal[1])
+            axis = builder.direction(d.flexion_axis)
+            u, w = b - a, e - c
+            if d.projected:
+                unit_axis = _unit(axis)
+                u = u - _dot(u, unit_axis)[:, None] * unit_axis
+                w = w - _dot(w, unit_axis)[:, None] * unit_axis
+            normal = np.cross(u, w)
+            sign = np.where(_dot(normal, axis) < 0, -1.0, 1.0)
+            size = np.linalg.norm(normal, axis=1)
+            values = sign * np.arctan2(size, _dot(u, w))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                cosine = np.abs(_dot(normal, axis)) / (size * np.linalg.norm(axis, axis=1))
+            bent = np.abs(values) > BENT_RAD
+            conditioning[joint] = float(np.mean(cosine[bent] < ILL_CONDITIONED)) if bent.any() else 0.0
+        columns.append(values)
+        names.append(joint)
+    return MeasuredAngles(TimeSeries(time, np.column_stack(columns), tuple(names), "rad"), conditioning)
+
+
 def joint_angles(markers: dict[str, np.ndarray], time: np.ndarray) -> TimeSeries:
-    """The six measured joint angles (thumb TMC, MCP, IP; index MCP, PIP, DIP) from the markers."""
-    m = markers
-    radial = m["RSP"] - m["USP"]
-    ventral = m["TMCV"] - m["TMCD"]
-    base = 0.5 * (m["TMCD"] + m["TMCV"])
-    angles = np.column_stack([
-        tmc_angle(m["TMCD"], m["TMCV"], m["RSP"], m["TMCP"]),
-        segment_angle(base, m["TMCP"], m["TIP"], ventral),
-        segment_angle(m["TMCP"], m["TIP"], m["TE"], ventral),
-        segment_angle(m["RSP"], m["IMCP"], m["IPIP"], radial),
-        segment_angle(m["IMCP"], m["IPIP"], m["IDIP"], radial),
-        segment_angle(m["IPIP"], m["IDIP"], m["IE"], radial),
-    ])
-    return TimeSeries(time, angles, MEASURED_JOINTS, "rad")
+    """The six measured joint angles (thumb TMC, MCP, IP; index MCP, PIP, DIP) from the paper's
+    markers, in the paper protocol's way (handdyn/data/protocols/paper.toml)."""
+    from handdyn.protocols import PointBuilder, load_protocol
+
+    protocol = load_protocol("paper")
+    angles = protocol_angles(PointBuilder(protocol, markers), protocol, time).angles
+    return TimeSeries(time, angles.select(MEASURED_JOINTS), MEASURED_JOINTS, "rad")

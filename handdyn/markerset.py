@@ -17,13 +17,14 @@ A label matches a marker name when they are equal ignoring case and any ``Asset:
 from __future__ import annotations
 
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from handdyn.errors import InputError
-from handdyn.recordings import Recording
+from handdyn.recordings import Recording, gap_runs
 
 PAPER_MARKERS: tuple[str, ...] = ("IE", "IDIP", "IPIP", "IMCP", "TE", "TIP", "TMCP", "TMCD", "TMCV", "RSP", "USP")
 MAPPING_FILE = "markers.toml"
@@ -34,8 +35,8 @@ def _key(label: str) -> str:
     return label.rsplit(":", 1)[-1].strip().casefold()
 
 
-def load_mapping(path: str | Path) -> dict[str, str]:
-    """A marker mapping file: paper marker name -> the lab's label."""
+def load_mapping(path: str | Path, names=PAPER_MARKERS) -> dict[str, str]:
+    """A marker mapping file: marker name (of the protocol, the paper's by default) -> the lab's label."""
     path = Path(path)
     try:
         table = tomllib.loads(path.read_text())
@@ -46,20 +47,21 @@ def load_mapping(path: str | Path) -> dict[str, str]:
     section = table.get("markers")
     if not isinstance(section, dict):
         raise InputError("expected a [markers] table of NAME = \"label\" entries", path=str(path))
+    by_key = {name.casefold(): name for name in names}
     mapping = {}
     for name, label in section.items():
-        if name.upper() not in PAPER_MARKERS:
-            raise InputError(f"unknown marker '{name}': expected one of {', '.join(PAPER_MARKERS)}", path=str(path), field=name)
+        if name.casefold() not in by_key:
+            raise InputError(f"unknown marker '{name}': expected one of {', '.join(names)}", path=str(path), field=name)
         if not isinstance(label, str):
             raise InputError("expected a label (a string)", path=str(path), field=name)
-        mapping[name.upper()] = label
+        mapping[by_key[name.casefold()]] = label
     return mapping
 
 
-def resolve_mapping(explicit: str | Path | None, folder: str | Path) -> dict[str, str] | None:
+def resolve_mapping(explicit: str | Path | None, folder: str | Path, names=PAPER_MARKERS) -> dict[str, str] | None:
     """The mapping to use: the file given, else ``markers.toml`` in ``folder`` if there is one."""
     path = Path(explicit) if explicit else Path(folder) / MAPPING_FILE
-    return load_mapping(path) if (explicit or path.is_file()) else None
+    return load_mapping(path, names) if (explicit or path.is_file()) else None
 
 
 def find_markers(
@@ -86,14 +88,74 @@ def find_markers(
     return found
 
 
-def _runs(missing: np.ndarray) -> list[tuple[int, int]]:
-    """(start, stop) index ranges of consecutive True values."""
-    edges = np.diff(np.concatenate([[0], missing.astype(int), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+@dataclass(frozen=True)
+class Fill:
+    """One filled gap: the marker, its first frame (as the recording numbers it), its length in
+    frames, and the method (``spline``, ``nearest`` at the ends, ``rigid`` from a cluster)."""
+
+    marker: str
+    start_frame: float
+    frames: int
+    method: str
+
+
+MIN_RIGID_DONORS = 3
+
+
+def rigid_fill(
+    recording: Recording, positions: dict[str, np.ndarray], cluster: tuple[str, ...], max_gap: int,
+    fills: list[Fill] | None = None,
+) -> dict[str, np.ndarray]:
+    """Fill the gaps longer than ``max_gap`` of markers of a rigid cluster from the others.
+
+    As Motive's and Vicon's rigid-body fill: for each missing frame, the rigid motion (Kabsch,
+    ``Rotation.align_vectors``) that takes the cluster's other markers from a frame where all are
+    visible to this frame carries the missing marker along. The reference is the last frame before
+    the gap and the first after it; their two estimates are blended linearly across the gap, so
+    the fill meets the measured trajectory at both ends. A gap needs at least three other cluster
+    markers visible throughout (and one reference frame); otherwise it is left for the caller.
+    """
+    from scipy.spatial.transform import Rotation
+
+    out = dict(positions)
+    present = [m for m in cluster if m in positions]
+    visible = {m: np.all(np.isfinite(positions[m]), axis=1) for m in present}
+    n = recording.n_frames
+    for marker in present:
+        for start, stop in gap_runs(~visible[marker]):
+            if stop - start <= max_gap:
+                continue
+            refs = [k for k in (start - 1, stop) if 0 <= k < n and visible[marker][k]]
+            donors = [m for m in present if m != marker
+                      and all(visible[m][k] for k in refs) and visible[m][start:stop].all()]
+            if not refs or len(donors) < MIN_RIGID_DONORS:
+                continue
+            estimates = []
+            for ref in refs:
+                a = np.array([positions[m][ref] for m in donors])
+                centre_a = a.mean(axis=0)
+                estimate = np.empty((stop - start, 3))
+                for i, k in enumerate(range(start, stop)):
+                    b = np.array([positions[m][k] for m in donors])
+                    centre_b = b.mean(axis=0)
+                    rotation, _ = Rotation.align_vectors(b - centre_b, a - centre_a)
+                    estimate[i] = centre_b + rotation.apply(positions[marker][ref] - centre_a)
+                estimates.append(estimate)
+            filled = out[marker].copy()
+            if len(estimates) == 2:
+                weight = (np.arange(start, stop) - (start - 1))[:, None] / (stop - start + 1)
+                filled[start:stop] = (1 - weight) * estimates[0] + weight * estimates[1]
+            else:
+                filled[start:stop] = estimates[0]
+            out[marker] = filled
+            if fills is not None:
+                fills.append(Fill(marker, float(recording.frames[start]), stop - start, "rigid"))
+    return out
 
 
 def fill_gaps(
-    recording: Recording, positions: np.ndarray, marker: str, max_gap: int = DEFAULT_MAX_GAP
+    recording: Recording, positions: np.ndarray, marker: str, max_gap: int = DEFAULT_MAX_GAP,
+    fills: list[Fill] | None = None,
 ) -> np.ndarray:
     """Fill occlusion gaps of at most ``max_gap`` frames.
 
@@ -107,7 +169,8 @@ def fill_gaps(
     if missing.all():
         raise InputError(f"marker {marker} is never visible", path=str(recording.path))
     frames = recording.frames
-    for start, stop in _runs(missing):
+    runs = gap_runs(missing)
+    for start, stop in runs:
         if stop - start > max_gap:
             raise InputError(
                 f"marker {marker} is missing for {stop - start} frames ({frames[start]:g}-{frames[stop - 1]:g}), "
@@ -123,4 +186,7 @@ def fill_gaps(
     filled[interior] = spline(recording.time[interior])
     filled[: visible[0]] = positions[visible[0]]
     filled[visible[-1] + 1:] = positions[visible[-1]]
+    if fills is not None:
+        fills.extend(Fill(marker, float(frames[a]), b - a, "nearest" if a == 0 or b == missing.size else "spline")
+                     for a, b in runs)
     return filled

@@ -1,8 +1,9 @@
-"""Motion-capture recordings: OptiTrack Motive CSV exports, C3D (through ezc3d) and OpenSim TRC.
+"""Motion-capture recordings: OptiTrack Motive CSV exports, C3D (through ezc3d), OpenSim TRC and
+Qualisys QTM TSV exports.
 
 Every reader returns a :class:`Recording`: marker trajectories in [m] (NaN where a marker is
-occluded), the frame rate, the time of each frame, the units the file was written in, and the
-file's metadata.
+occluded), the frame rate, the time of each frame as the recording has it (its own start time,
+exact multiples of the frame interval), the units the file was written in, and the file's metadata.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ UNIT_SCALE = {
     "centimeters": 1e-2, "centimetres": 1e-2, "cm": 1e-2,
     "meters": 1.0, "metres": 1.0, "m": 1.0,
 }
-FORMATS = {".csv": "motive-csv", ".c3d": "c3d", ".trc": "trc"}
+FORMATS = {".csv": "motive-csv", ".c3d": "c3d", ".trc": "trc", ".tsv": "qualisys-tsv"}
 RECORDING_SUFFIXES = tuple(FORMATS)
 FRAME_RATE_TOLERANCE = 0.01  # relative deviation of a frame interval from 1 / frame_rate
 MOTIVE_1_1_UNITS = "Meters"  # format 1.1 has no units field; Motive 1.x exported metres
@@ -44,6 +45,7 @@ class Recording:
         rigid_bodies: Motive rigid bodies: name -> {"position" (N, 3) [m], "rotation" (N, 3 or 4),
             "rotation_type"}.
         metadata: Other header fields (e.g. Motive's Take Name, Capture Start Time).
+        notes: What the reader repaired, one sentence each (e.g. a truncated last row dropped).
     """
 
     path: Path
@@ -56,10 +58,20 @@ class Recording:
     markers: dict[str, np.ndarray]
     rigid_bodies: dict[str, dict] = field(default_factory=dict)
     metadata: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
     @property
     def n_frames(self) -> int:
         return int(self.time.size)
+
+    def gaps(self) -> dict[str, dict]:
+        """Per marker: frames missing, number of gaps and the longest gap [frames]."""
+        out = {}
+        for name, xyz in self.markers.items():
+            runs = gap_runs(~np.all(np.isfinite(xyz), axis=1))
+            out[name] = {"missing_frames": int(sum(b - a for a, b in runs)), "gaps": len(runs),
+                         "longest_gap": int(max((b - a for a, b in runs), default=0))}
+        return out
 
     def summary(self) -> dict:
         """What ``handdyn inspect`` prints."""
@@ -68,8 +80,15 @@ class Recording:
             "version": self.version,
             "frame_rate": self.frame_rate,
             "frames": self.n_frames,
+            "start_time_s": float(self.time[0]),
+            "duration_s": float(self.time[-1] - self.time[0]),
             "units": self.units,
             "markers": list(self.markers),
+            "marker_gaps": self.gaps(),
+            "rigid_bodies": {name: {"rotation_type": body["rotation_type"],
+                                    "rotation_columns": int(body["rotation"].shape[1])}
+                             for name, body in self.rigid_bodies.items()},
+            "notes": list(self.notes),
         }
 
 
@@ -83,22 +102,74 @@ def _scale(units: str, where: str) -> float:
         ) from None
 
 
-def _check_frames(time: np.ndarray, frame_rate: float, where: str) -> None:
+def time_resolution(cells) -> float:
+    """The precision a time column is printed at [s]: 10^-(most decimals); 0 for exponent notation."""
+    decimals = 0
+    for cell in cells:
+        text = cell.strip()
+        if "e" in text or "E" in text:
+            return 0.0
+        if "." in text:
+            decimals = max(decimals, len(text) - text.index(".") - 1)
+    return 10.0 ** -decimals
+
+
+def regular_time(
+    time: np.ndarray, frames: np.ndarray | None, frame_rate: float, resolution: float, where: str, advice: str
+) -> np.ndarray:
+    """The exact time of every frame, from a time column printed at ``resolution`` [s].
+
+    Where the printed times agree with first time + frame index / frame rate to within half the
+    printed precision (plus 1 % of a frame interval for float noise), the exact times are returned,
+    so that a column rounded to the millisecond (0.017, 0.033, ... at 60 Hz) reads as 60 Hz.
+    A jump in the frame numbers is a dropped frame; a time that disagrees otherwise is an
+    inconsistent frame rate. Both raise an InputError naming the frames, with ``advice``.
+    """
     if not (math.isfinite(frame_rate) and frame_rate > 0):
         raise InputError(f"frame rate {frame_rate} is not a positive number", path=where)
     if time.size < 2:
         raise InputError(f"{time.size} frame(s), expected a recording of several frames", path=where)
     if not np.all(np.isfinite(time)):
         raise InputError("a frame has no valid time", path=where)
-    step = np.diff(time)
-    bad = np.flatnonzero(np.abs(step * frame_rate - 1.0) > FRAME_RATE_TOLERANCE)
+    period = 1.0 / frame_rate
+    tolerance = 0.5 * resolution * (1 + 1e-9) + FRAME_RATE_TOLERANCE * period
+    numbered = frames is not None and np.all(np.isfinite(frames)) and np.all(frames == np.round(frames))
+    if numbered:
+        step = np.diff(frames)
+        bad = np.flatnonzero(step != 1)
+        if bad.size:
+            k = bad[0]
+            if step[k] > 1 and abs(time[k + 1] - time[k] - step[k] * period) <= 2 * tolerance:
+                raise InputError(
+                    f"dropped frames: frame {frames[k]:g} (t = {time[k]:.6g} s) is followed by frame "
+                    f"{frames[k + 1]:g} (t = {time[k + 1]:.6g} s), {int(step[k]) - 1} frame(s) missing; {advice}",
+                    path=where,
+                )
+            numbered = False  # frame numbers that repeat or go back: trust the time column alone
+    index = frames - frames[0] if numbered else np.arange(time.size, dtype=float)
+    offset = time - index * period
+    start = 0.5 * (offset.max() + offset.min())
+    deviation = np.abs(offset - start)
+    bad = np.flatnonzero(deviation > tolerance)
     if bad.size:
-        k = bad[0]
+        # Name the first interval that is wrong by itself; a slow drift has none: name where it shows.
+        jumps = np.flatnonzero(np.abs(np.diff(offset)) > 2 * tolerance)
+        k = int(jumps[0]) + 1 if jumps.size else max(int(bad[0]), 1)
         raise InputError(
-            f"inconsistent frame rate: frames {k} and {k + 1} are {step[k]:.6g} s apart, expected "
-            f"1/{frame_rate:g} Hz = {1 / frame_rate:.6g} s",
+            f"inconsistent frame rate: frames {k - 1} and {k} are {time[k] - time[k - 1]:.6g} s apart, expected "
+            f"1/{frame_rate:g} Hz = {period:.6g} s (times printed to {resolution:g} s); {advice}",
             path=where,
         )
+    on_grid = round(start * frame_rate) * period
+    if abs(on_grid - start) <= tolerance:
+        start = on_grid
+    return start + index * period
+
+
+def gap_runs(missing: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index ranges of consecutive True values of a boolean array."""
+    edges = np.diff(np.concatenate([[0], missing.astype(int), [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
 def read_recording(path: str | Path) -> Recording:
@@ -113,7 +184,7 @@ def read_recording(path: str | Path) -> Recording:
             f"not a recording: unknown suffix '{path.suffix}', expected one of {', '.join(RECORDING_SUFFIXES)}",
             path=where,
         )
-    reader = {"motive-csv": read_motive_csv, "c3d": read_c3d, "trc": read_trc}[kind]
+    reader = {"motive-csv": read_motive_csv, "c3d": read_c3d, "trc": read_trc, "qualisys-tsv": read_qualisys_tsv}[kind]
     recording = reader(path)
     if not recording.markers:
         raise InputError("no markers in this recording", path=where)
@@ -207,6 +278,10 @@ def read_motive_csv(path: str | Path) -> Recording:
     scale = _scale(units, where)
 
     body = [r for r in rows[frame_row + 1:] if any(c.strip() for c in r)]
+    notes = []
+    if len(body) > 1 and len(body[-1]) < width:
+        body.pop()  # an export cut off mid-row: the frame is incomplete, not occluded
+        notes.append(f"dropped the truncated last row (fewer than the header's {width} cells)")
     if not body:
         raise InputError("no frames after the header", path=where)
     data = np.full((len(body), width), np.nan)
@@ -215,8 +290,9 @@ def read_motive_csv(path: str | Path) -> Recording:
             raise InputError(f"line {frame_row + 2 + i} has {len(r)} cells, the header {width}", path=where)
         for j in range(min(len(r), width)):
             data[i, j] = _number(r[j], where, f"line {frame_row + 2 + i}, column {j + 1}")
-    frames, time = data[:, 0], data[:, 1]
-    _check_frames(time, frame_rate, where)
+    frames = data[:, 0]
+    time = regular_time(data[:, 1], frames, frame_rate, time_resolution(r[1] for r in body if len(r) > 1),
+                        where, "re-export the take from Motive with every frame, or fill the gap there")
 
     markers: dict[str, dict[str, np.ndarray]] = {}
     rigid: dict[str, dict] = {}
@@ -257,7 +333,7 @@ def read_motive_csv(path: str | Path) -> Recording:
     return Recording(
         path=path, format="motive-csv", version=version, frame_rate=frame_rate, time=time,
         frames=frames, units=units, markers=marker_arrays, rigid_bodies=rigid_bodies,
-        metadata={k: v for k, v in meta.items() if k not in ("Format Version",)},
+        metadata={k: v for k, v in meta.items() if k not in ("Format Version",)}, notes=notes,
     )
 
 
@@ -284,10 +360,14 @@ def read_c3d(path: str | Path) -> Recording:
     points = np.asarray(c3d["data"]["points"], dtype=float)  # (4, n_points, n_frames)
     n_frames = points.shape[2]
     residuals = c3d["data"]["meta_points"]["residuals"] if "meta_points" in c3d["data"] else None
+    if not (math.isfinite(frame_rate) and frame_rate > 0):
+        raise InputError(f"POINT:RATE {frame_rate} is not a positive number", path=where)
+    if n_frames < 2:
+        raise InputError(f"{n_frames} frame(s), expected a recording of several frames", path=where)
+    # ezc3d numbers frames from 0 (the file's first frame 1 is ezc3d's 0): frame f is at f / rate.
     first = int(c3d["header"]["points"]["first_frame"])
     frames = np.arange(first, first + n_frames, dtype=float)
-    time = (frames - first) / frame_rate if frame_rate > 0 else frames
-    _check_frames(time, frame_rate, where)
+    time = frames / frame_rate
     markers = {}
     for k, label in enumerate(labels[: points.shape[1]]):
         xyz = points[:3, k, :].T * scale
@@ -338,18 +418,111 @@ def read_trc(path: str | Path) -> Recording:
         duplicate = next(n for n in names if names.count(n) > 1)
         raise InputError(f"marker '{duplicate}' appears twice", path=where)
     data_lines = [line for line in lines[5:] if line.strip()]
+    width = 2 + 3 * len(names)
+    notes = []
+    if len(data_lines) > 1 and len(data_lines[-1].rstrip("\r\n").split("\t")) < width:
+        data_lines.pop()
+        notes.append(f"dropped the truncated last row (fewer than the header's {width} cells)")
     if not data_lines:
         raise InputError("no frames after the header", path=where)
-    width = 2 + 3 * len(names)
     data = np.full((len(data_lines), width), np.nan)
+    time_cells = []
     for i, line in enumerate(data_lines):
         cells = line.split("\t")
+        time_cells.append(cells[1] if len(cells) > 1 else "")
         for j in range(min(len(cells), width)):
             data[i, j] = _number(cells[j], where, f"line {6 + i}, column {j + 1}")
-    frames, time = data[:, 0], data[:, 1]
-    _check_frames(time, frame_rate, where)
+    frames = data[:, 0]
+    time = regular_time(data[:, 1], frames, frame_rate, time_resolution(time_cells), where,
+                        "check DataRate in the header, or fill the missing frames before exporting the TRC")
     markers = {name: data[:, 2 + 3 * k: 5 + 3 * k] * scale for k, name in enumerate(names)}
     return Recording(
         path=path, format="trc", version=version, frame_rate=frame_rate, time=time, frames=frames,
-        units=units, markers=markers, metadata=meta,
+        units=units, markers=markers, metadata=meta, notes=notes,
+    )
+
+
+# --- Qualisys QTM TSV -----------------------------------------------------------------------
+
+QTM_UNITS = "mm"  # QTM writes 3D positions in millimetres
+
+
+def read_qualisys_tsv(path: str | Path) -> Recording:
+    """Read a Qualisys Track Manager 3D TSV export (tab-separated).
+
+    Layout: header lines ``KEY<TAB>value...`` (``NO_OF_FRAMES``, ``NO_OF_CAMERAS``,
+    ``NO_OF_MARKERS``, ``FREQUENCY``, ``NO_OF_ANALOG``, ``DESCRIPTION``, ``TIME_STAMP``,
+    ``DATA_INCLUDED``, ``MARKER_NAMES`` and its names, ``TRAJECTORY_TYPES``, ...), then either
+    a column row ``Frame<TAB>Time<TAB>NAME X<TAB>NAME Y<TAB>NAME Z...`` and rows with frame and
+    time, or (older exports) rows of X, Y, Z triplets only. Positions in mm; a missing marker is
+    written as blank cells or as 0.000 in all three coordinates.
+    """
+    path = Path(path)
+    where = str(path)
+    try:
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
+    except UnicodeDecodeError:
+        raise InputError("not a recording: not a text file", path=where) from None
+    meta: dict[str, list[str]] = {}
+    k = 0
+    while k < len(lines):
+        cells = lines[k].rstrip("\r").split("\t")
+        key = cells[0].strip()
+        if not key or not key.replace("_", "").isalpha() or not key.isupper():
+            break
+        meta[key] = [c.strip() for c in cells[1:]]
+        k += 1
+    for key in ("NO_OF_FRAMES", "FREQUENCY", "MARKER_NAMES"):
+        if key not in meta:
+            raise InputError(f"not a recording: no '{key}' header line (expected a QTM TSV export)", path=where)
+    names = [n for n in meta["MARKER_NAMES"] if n]
+    if not names:
+        raise InputError("MARKER_NAMES lists no markers", path=where)
+    if len(set(names)) != len(names):
+        duplicate = next(n for n in names if names.count(n) > 1)
+        raise InputError(f"marker '{duplicate}' appears twice in MARKER_NAMES", path=where)
+    frame_rate = _number(meta["FREQUENCY"][0] if meta["FREQUENCY"] else "", where, "FREQUENCY")
+    declared = _number(meta["NO_OF_FRAMES"][0] if meta["NO_OF_FRAMES"] else "", where, "NO_OF_FRAMES")
+    rows = [line.rstrip("\r").split("\t") for line in lines[k:] if line.strip()]
+    lead = 0
+    if rows and rows[0][0].strip().lower() == "frame":
+        header = [c.strip().lower() for c in rows.pop(0)]
+        lead = 2 if len(header) > 1 and header[1] == "time" else 1
+    width = lead + 3 * len(names)
+    notes = []
+    if len(rows) > 1 and len(rows[-1]) < width:
+        rows.pop()
+        notes.append(f"dropped the truncated last row (fewer than {width} cells)")
+    if not rows:
+        raise InputError("no frames after the header", path=where)
+    if math.isfinite(declared) and int(declared) != len(rows):
+        notes.append(f"NO_OF_FRAMES says {int(declared)}, the file has {len(rows)} frames")
+    data = np.full((len(rows), width), np.nan)
+    for i, cells in enumerate(rows):
+        if len(cells) > width and any(c.strip() for c in cells[width:]):
+            raise InputError(f"line {k + 1 + i + (lead > 0)} has {len(cells)} cells, expected {width}", path=where)
+        for j in range(min(len(cells), width)):
+            data[i, j] = _number(cells[j], where, f"line {k + 1 + i + (lead > 0)}, column {j + 1}")
+    if lead:
+        frames = data[:, 0]
+    else:
+        frames = np.arange(1, len(rows) + 1, dtype=float)
+    if lead == 2:
+        time = regular_time(data[:, 1], frames, frame_rate, time_resolution(c[1] for c in rows if len(c) > 1),
+                            where, "re-export the measurement from QTM with every frame")
+    else:
+        regular_time((frames - 1) / frame_rate if frame_rate > 0 else frames, frames, frame_rate, 0.0, where,
+                     "re-export the measurement from QTM with every frame")
+        time = (frames - 1) / frame_rate
+    scale = _scale(QTM_UNITS, where)
+    markers = {}
+    for m, name in enumerate(names):
+        xyz = data[:, lead + 3 * m: lead + 3 * m + 3] * scale
+        xyz[np.all(xyz == 0.0, axis=1)] = np.nan  # QTM's "zero for missing"
+        markers[name] = xyz
+    version = meta.get("FILE_VERSION", [None])[0]
+    return Recording(
+        path=path, format="qualisys-tsv", version=version, frame_rate=frame_rate, time=time, frames=frames,
+        units=QTM_UNITS, markers=markers, metadata={key: " ".join(v) for key, v in meta.items() if key != "MARKER_NAMES"},
+        notes=notes,
     )

@@ -60,3 +60,18 @@ def normalise_to_range(values: np.ndarray, start: np.ndarray, end: np.ndarray) -
     unit = np.divide(v - first, span, out=np.zeros_like(v), where=span != 0)
     out = np.asarray(start) + unit * (np.asarray(end) - np.asarray(start))
     return out[:, 0] if column else out
+
+
+def butterworth_lowpass(values: np.ndarray, frame_rate: float, cutoff_hz: float, order: int = 2) -> np.ndarray:
+    """Zero-lag low-pass: a Butterworth filter of ``order`` run forward and backward
+    (``scipy.signal.sosfiltfilt``), so its phase cancels and its order doubles. Columns along axis 0."""
+    from scipy.signal import butter, sosfiltfilt
+
+    nyquist = 0.5 * frame_rate
+    if not 0 < cutoff_hz < nyquist:
+        raise InputError(f"cut-off {cutoff_hz:g} Hz must be above 0 and below the Nyquist frequency "
+                         f"{nyquist:g} Hz of the {frame_rate:g} Hz recording", field="smoothing_hz")
+    values = np.asarray(values, dtype=float)
+    sos = butter(order, cutoff_hz, fs=frame_rate, output="sos")
+    pad = min(3 * (2 * len(sos) + 1), values.shape[0] - 1)
+    return sosfiltfilt(sos, values, axis=0, padlen=pad)

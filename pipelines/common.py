@@ -20,7 +20,8 @@ from handdyn.timeseries import TimeSeries
 def load_toml(name: str, path: str | Path | None = None) -> dict:
     """A pipeline's parameters: the packaged ``pipelines/NAME`` unless ``path`` is given.
 
-    A user's file must have every field of the packaged one, with a value of the same kind.
+    A user's file holds what it changes: every field it has must be of the packaged one's kind,
+    and the fields it leaves out keep the packaged values.
     """
     default = tomllib.loads(resources.files("pipelines").joinpath(name).read_text())
     if path is None:
@@ -52,7 +53,8 @@ def _check_like(config: dict, default: dict, where: str, prefix: str) -> None:
     for key, value in default.items():
         field = f"{prefix}{key}"
         if key not in config:
-            raise InputError(f"missing, expected {_kind(value)}", path=where, field=field)
+            config[key] = value
+            continue
         if _kind(config[key]) != _kind(value):
             raise InputError(f"expected {_kind(value)}, got {config[key]!r}", path=where, field=field)
         if isinstance(value, dict):

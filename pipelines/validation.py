@@ -27,9 +27,12 @@ from handdyn.files import atomic_output, atomic_write_text, check_output_dir
 from handdyn.hand import Hand
 from handdyn.ik import ik_from_recording
 from handdyn.scaling import subject_urdf
-from handdyn.marker_angles import MEASURED_JOINTS, joint_angles
+from handdyn.marker_angles import MEASURED_JOINTS
+from handdyn.measure import Measurement, Smoothing, measure
 from handdyn.metrics import JointMetrics
-from handdyn.markerset import DEFAULT_MAX_GAP, fill_gaps, find_markers, resolve_mapping
+from handdyn.markerset import DEFAULT_MAX_GAP, resolve_mapping
+from handdyn.plausibility import Limits
+from handdyn.protocols import load_protocol
 from handdyn.plots import plot_joints, save_figure
 from handdyn.recordings import RECORDING_SUFFIXES, read_recording
 from handdyn.report import image, link, paragraph, table, write_report
@@ -40,7 +43,7 @@ from pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamic
 
 CONFIG_NAME = "validation.toml"
 SUMMARY_COLUMNS = (
-    "recording", "joint", "r", "endpoint_difference_percent", "tmc_pinch_rad", "tmc_in_barroso_range",
+    "recording", "side", "joint", "r", "endpoint_difference_percent", "tmc_pinch_rad", "tmc_in_barroso_range",
     "tmc_in_leon_range", "limit_excess_rad", "status", "error",
 )
 MANIFEST = ".handdyn-done.json"  # written last into a recording's folder: its results are complete
@@ -52,42 +55,59 @@ def load_config(path: str | Path | None = None) -> dict:
     return load_toml(CONFIG_NAME, path)
 
 
+def model_segment_lengths() -> dict[str, float]:
+    """Table 1's segment lengths [m], for the hand-size check."""
+    from handdyn.parameters import load_parameters
+
+    return {name: segment.length for name, segment in load_parameters().segments.items()}
+
+
+def measurement_options(config: dict) -> dict:
+    """measure()'s keyword arguments from a validation config."""
+    processing = config["processing"]
+    cutoff = float(processing["smoothing_hz"])
+    return {
+        "side": processing["side"],
+        "max_gap": int(processing["max_gap_frames"]),
+        "smoothing": Smoothing(float(processing["smoothing_p"]), bool(processing["normalize_abscissa"]),
+                               cutoff if cutoff > 0 else None),
+        "limits": Limits.from_config(config["plausibility"], config["literature"]["leon_range"]),
+        "model_lengths": model_segment_lengths(),
+    }
+
+
+def measure_file(path: str | Path, config: dict, mapping: dict[str, str] | None = None) -> Measurement:
+    """Steps 1-5 for one recording: read -> markers by protocol -> gaps -> side -> raw angles ->
+    plausibility -> smoothing (handdyn.measure). Times are the recording's own."""
+    protocol = load_protocol(config["processing"]["protocol"])
+    return measure(read_recording(path), protocol, mapping, **measurement_options(config))
+
+
 def smoothed_angles(
     path: str | Path, mapping: dict[str, str] | None = None, max_gap: int = DEFAULT_MAX_GAP,
     smoothing_p: float = 0.998, normalize_abscissa: bool = True,
 ) -> TimeSeries:
-    """Steps 1-4 for one recording: markers -> gaps filled -> joint angles -> smoothing spline.
-
-    Time starts at 0 at the first frame. Angles in [rad], channels :data:`MEASURED_JOINTS`.
-    """
+    """The paper's smoothed joint angles of one recording (paper protocol, no plausibility
+    checks), on the recording's own time. Angles in [rad]."""
     recording = read_recording(path)
-    markers = find_markers(recording, mapping)
-    markers = {name: fill_gaps(recording, xyz, name, max_gap) for name, xyz in markers.items()}
-    time = recording.time - recording.time[0]
-    raw = joint_angles(markers, time)
-    bad = np.argwhere(~np.isfinite(raw.values))
-    if bad.size:
-        k, j = bad[0]
-        raise InputError(
-            f"{raw.names[j]} is undefined at t = {time[k]:.4f} s (frame {recording.frames[k]:g}): its markers coincide",
-            path=str(path),
-        )
-    smooth = SmoothingSpline(time, raw.values, smoothing_p, normalize=normalize_abscissa)(time)
-    return TimeSeries(time, smooth, raw.names, "rad")
+    return measure(recording, load_protocol("paper"), mapping, max_gap=max_gap,
+                   smoothing=Smoothing(smoothing_p, normalize_abscissa)).angles
 
 
 def expected_from_angles(hand: Hand, angles: TimeSeries, from_posture: str, to_posture: str) -> TimeSeries:
     """The 15 expected joint angles: each measured angle normalised to the model's range, the
     middle, ring and small fingers following the index's normalised pattern."""
     start, end = hand.posture(from_posture), hand.posture(to_posture)
-    q = np.empty((len(angles), hand.nq))
+    q = np.tile(start, (len(angles), 1))  # a joint the protocol does not measure holds its start
     for joint in MEASURED_JOINTS:
-        k = hand.joint_index(joint)
-        q[:, k] = normalise_to_range(angles.column(joint), start[k], end[k])
+        if joint in angles.names:
+            k = hand.joint_index(joint)
+            q[:, k] = normalise_to_range(angles.column(joint), start[k], end[k])
     for finger in FOLLOWING_FINGERS:
         for level in ("mcp", "pip", "dip"):
-            k = hand.joint_index(f"{finger}_{level}")
-            q[:, k] = normalise_to_range(angles.column(f"index_{level}"), start[k], end[k])
+            if f"index_{level}" in angles.names:
+                k = hand.joint_index(f"{finger}_{level}")
+                q[:, k] = normalise_to_range(angles.column(f"index_{level}"), start[k], end[k])
     return TimeSeries(angles.time, q, hand.joint_names, "rad")
 
 
@@ -111,11 +131,13 @@ def raw_expected(hand: Hand, angles: TimeSeries) -> TimeSeries:
     measures it from another zero), the middle, ring and small fingers as the index."""
     q = np.zeros((len(angles), hand.nq))
     for joint in MEASURED_JOINTS:
-        values = angles.column(joint)
-        q[:, hand.joint_index(joint)] = values - values[0] if joint == "thumb_tmc" else values
+        if joint in angles.names:
+            values = angles.column(joint)
+            q[:, hand.joint_index(joint)] = values - values[0] if joint == "thumb_tmc" else values
     for finger in FOLLOWING_FINGERS:
         for level in ("mcp", "pip", "dip"):
-            q[:, hand.joint_index(f"{finger}_{level}")] = angles.column(f"index_{level}")
+            if f"index_{level}" in angles.names:
+                q[:, hand.joint_index(f"{finger}_{level}")] = angles.column(f"index_{level}")
     return TimeSeries(angles.time, q, hand.joint_names, "rad")
 
 
@@ -148,10 +170,37 @@ class RecordingResult:
     error: str | None = None
     tmc_pinch_rad: float = float("nan")
     resumed: bool = False
+    side: str = ""
+    findings: list = field(default_factory=list)  # plausibility findings (handdyn.plausibility)
+    accepted: bool = False                         # implausible, run anyway (--accept-implausible)
+    measurement: Measurement | None = None
 
     @property
     def ok(self) -> bool:
-        return self.error is None
+        return self.error is None and (not self.findings or self.accepted)
+
+    @property
+    def status(self) -> str:
+        if self.error is not None:
+            return "failed"
+        if self.findings:
+            return "accepted-implausible" if self.accepted else "implausible"
+        return "ok"
+
+    @property
+    def measured_joints(self) -> tuple[str, ...]:
+        """The thumb and index joints the recording's protocol measured, in MEASURED_JOINTS order."""
+        measured = self.angles.names if self.angles is not None else self.joints_measured
+        return tuple(j for j in MEASURED_JOINTS if j in measured)
+
+    joints_measured: tuple = ()  # kept for a resumed result, which has no angles
+    smoothing: str = ""
+    smoothing_rms_rad: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)  # what was not measured, the reader's repairs
+
+    @property
+    def reason(self) -> str:
+        return self.error if self.error is not None else "; ".join(self.findings)
 
 
 def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | None) -> RecordingResult:
@@ -164,10 +213,15 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
         result.error = f"unknown method '{method}': expected one of {', '.join(METHODS)}"
         return result
     try:
-        result.angles = smoothed_angles(
-            path, mapping, int(processing["max_gap_frames"]), float(processing["smoothing_p"]),
-            bool(processing["normalize_abscissa"]),
-        )
+        measurement = measure_file(path, config, mapping)
+        result.measurement, result.side, result.findings = measurement, measurement.side, measurement.findings
+        result.smoothing, result.smoothing_rms_rad = measurement.smoothing, measurement.smoothing_rms_rad
+        result.notes = measurement.notes
+        result.angles = measurement.angles
+        result.accepted = bool(processing["accept_implausible"])
+        if result.findings and not result.accepted:
+            result.seconds = clock.perf_counter() - start
+            return result
         if method == "ik":
             # Raw markers -> IK angles -> the paper's smoothing spline, as the plane method does.
             ik = ik_from_recording(hand, path, mapping, None, smoothing_p=None)
@@ -209,6 +263,7 @@ def _within(value: float, bounds) -> bool:
 def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, export: str = "none") -> None:
     folder = out / result.name
     result.angles.write_csv(folder / "angles.csv")
+    write_measurement_files(result.measurement, folder)
     write_dynamics_files(result.run, folder)
     run = result.run
     for digit in ("index", "thumb"):
@@ -242,6 +297,25 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
         write_trc(target / "markers.trc", recording.time - recording.time[0], recording.markers, recording.frame_rate)
 
 
+def write_measurement_files(measurement: Measurement, folder: Path) -> None:
+    """raw_angles.csv, fills.csv (every gap filled) and checks.csv (per joint: raw range, sign
+    conditioning, what the smoothing removed)."""
+    measurement.raw.write_csv(folder / "raw_angles.csv")
+    with atomic_output(folder / "fills.csv") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(("marker", "start_frame", "frames", "method"))
+        for fill in measurement.fills:
+            writer.writerow([fill.marker, f"{fill.start_frame:g}", fill.frames, fill.method])
+    with atomic_output(folder / "checks.csv") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(("joint", "raw_min_rad", "raw_max_rad", "sign_ill_conditioned_fraction", "smoothing_rms_rad"))
+        for k, joint in enumerate(measurement.raw.names):
+            values = measurement.raw.values[:, k]
+            writer.writerow([joint, f"{values.min():.6g}", f"{values.max():.6g}",
+                             f"{measurement.sign_conditioning.get(joint, 0.0):.4f}",
+                             f"{measurement.smoothing_rms_rad[joint]:.6g}"])
+
+
 def write_summary(results: list[RecordingResult], config: dict, path: Path) -> None:
     barroso, leon = literature_ranges(config)
     with atomic_output(path) as handle:
@@ -249,15 +323,16 @@ def write_summary(results: list[RecordingResult], config: dict, path: Path) -> N
         writer.writerow(SUMMARY_COLUMNS)
         for r in results:
             if not r.ok:
-                writer.writerow([r.name, "", "", "", "", "", "", "", "failed", r.error])
+                writer.writerow([r.name, r.side, "", "", "", "", "", "", "", r.status, r.reason])
                 continue
             tmc = r.tmc_pinch_rad
             by_joint = {m.joint: m for m in r.metrics}
-            for joint in MEASURED_JOINTS:
+            for joint in r.measured_joints:
                 m = by_joint[joint]
                 writer.writerow([
-                    r.name, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}", f"{tmc:.4f}",
-                    _within(tmc, barroso), _within(tmc, leon), f"{m.limit_excess_rad:.6g}", "ok", "",
+                    r.name, r.side, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}", f"{tmc:.4f}",
+                    _within(tmc, barroso), _within(tmc, leon), f"{m.limit_excess_rad:.6g}", r.status,
+                    r.reason if r.accepted else "",
                 ])
 
 
@@ -352,9 +427,19 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
                   [[r.name] + [f"{r.method_difference_deg[j]:.2f}" for j in MEASURED_JOINTS]
                    + [f"{1e3 * r.ik_rms_error_m:.2f}"] for r in compared]),
         ]))
+    sections.append(("Side, plausibility and smoothing", [
+        paragraph("Each recording's hand (a left hand is mirrored onto the right-hand model), the plausibility "
+                  "checks on its raw angles and markers (handdyn.plausibility), and what the smoothing removed: "
+                  "the RMS of raw minus smoothed angle per joint [deg]."),
+        table(["recording", "side", "status", "findings", "smoothing"] + list(MEASURED_JOINTS), [
+            [r.name, r.side or "-", r.status, r.reason if r.findings else "-", r.smoothing or "-"]
+            + [f"{np.degrees(r.smoothing_rms_rad[j]):.2f}" if j in r.smoothing_rms_rad else "-" for j in MEASURED_JOINTS]
+            for r in results]),
+    ]))
     failed = [r for r in results if not r.ok]
     if failed:
-        sections.append(("Recordings that failed", [table(["recording", "error"], [[r.name, r.error] for r in failed])]))
+        sections.append(("Recordings that failed or are implausible", [
+            table(["recording", "status", "reason"], [[r.name, r.status, r.reason] for r in failed])]))
     for r in ok:
         sections.append((f"{r.name}", [
             image(f"{r.name}/index.png", f"{r.name} index"), image(f"{r.name}/thumb.png", f"{r.name} thumb"),
@@ -405,8 +490,8 @@ def _worker_hand(urdf: str | None) -> Hand:
     return _WORKER_HAND[urdf]
 
 
-OUTPUT_FILES = ("angles.csv", "expected.csv", "torques.csv", "simulated.csv", "metrics.csv",
-                "index.png", "thumb.png", "animation.html")
+OUTPUT_FILES = ("angles.csv", "raw_angles.csv", "fills.csv", "checks.csv", "expected.csv", "torques.csv",
+                "simulated.csv", "metrics.csv", "index.png", "thumb.png", "animation.html")
 
 
 def _fingerprint(path: Path, config: dict, mapping: dict | None) -> dict:
@@ -441,7 +526,11 @@ def _resumed(path: Path, folder: Path, fingerprint: dict) -> RecordingResult | N
                            ik_rms_error_m=saved.get("ik_rms_error_m", float("nan")),
                            method_difference_deg=saved.get("method_difference_deg", {}),
                            scaled_metrics=[JointMetrics(**m) for m in saved.get("scaled_metrics", [])],
-                           scale_ratios=saved.get("scale_ratios", {}))
+                           scale_ratios=saved.get("scale_ratios", {}), side=saved.get("side", ""),
+                           findings=saved.get("findings", []), accepted=saved.get("accepted", False),
+                           joints_measured=tuple(saved.get("joints_measured", MEASURED_JOINTS)),
+                           smoothing=saved.get("smoothing", ""), smoothing_rms_rad=saved.get("smoothing_rms_rad", {}),
+                           notes=saved.get("notes", []))
 
 
 def process_recording(task: tuple) -> RecordingResult:
@@ -462,8 +551,12 @@ def process_recording(task: tuple) -> RecordingResult:
             "metrics": [asdict(m) for m in result.metrics], "ik_rms_error_m": result.ik_rms_error_m,
             "method_difference_deg": result.method_difference_deg,
             "scaled_metrics": [asdict(m) for m in result.scaled_metrics], "scale_ratios": result.scale_ratios,
+            "side": result.side, "findings": result.findings, "accepted": result.accepted,
+            "joints_measured": list(result.measured_joints),
+            "smoothing": result.smoothing, "smoothing_rms_rad": result.smoothing_rms_rad, "notes": result.notes,
         }, indent=1))
-    return replace(result, angles=None, run=None, plane_angles=None, scaled_run=None, subject_urdf=None)
+    return replace(result, angles=None, run=None, plane_angles=None, scaled_run=None, subject_urdf=None,
+                   measurement=None, joints_measured=result.measured_joints)
 
 
 def remove_partial_files(out: Path) -> int:
@@ -506,7 +599,8 @@ def validate(
     markers: str | Path | None = None, config_path: str | Path | None = None, max_gap: int | None = None,
     start: str | None = None, jobs: int | None = None, scheduler: str | None = None,
     resume: bool = False, method: str | None = None, export: str | None = None, scaled: bool | None = None,
-    progress=print,
+    protocol: str | None = None, side: str | None = None, smoothing_hz: float | None = None,
+    accept_implausible: bool | None = None, progress=print,
 ) -> ValidationRun:
     """``handdyn validate``: every recording of ``data_dir`` -> ``out`` (see the module docstring).
 
@@ -532,7 +626,11 @@ def validate(
         config["processing"]["scaled"] = scaled
     if export is not None:
         config.setdefault("output", {})["export"] = export
-    mapping = resolve_mapping(markers, data_dir)
+    for key, value in (("protocol", protocol), ("side", side), ("smoothing_hz", smoothing_hz),
+                       ("accept_implausible", accept_implausible)):
+        if value is not None:
+            config["processing"][key] = value
+    mapping = resolve_mapping(markers, data_dir, tuple(load_protocol(config["processing"]["protocol"]).markers))
     urdf = str(hand.urdf_path)
     tasks = [(urdf, str(path), config, mapping, str(out), resume) for path in recordings]
     jobs = jobs or os.cpu_count() or 1
@@ -542,9 +640,9 @@ def validate(
         by_path[result.path] = result
         bar.update()
         if result.ok:
-            worst = max((m for m in result.metrics if m.joint in MEASURED_JOINTS),
+            worst = max((m for m in result.metrics if m.joint in result.measured_joints),
                         key=lambda m: m.endpoint_difference_percent)
-            how = "resumed (up to date)" if result.resumed else f"ok in {result.seconds:.2f} s"
+            how = "resumed (up to date)" if result.resumed else f"ok in {result.seconds:.2f} s, {result.side} hand"
             line = (f"[{k}/{len(tasks)}] {result.path.name}: {how}; r min "
                     f"{min(m.r for m in result.metrics):.4f}, end-point max "
                     f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); TMC in pinch {result.tmc_pinch_rad:.4f} rad")
@@ -552,6 +650,12 @@ def validate(
             if beyond:
                 line += "; warning: beyond the joint limits: " + ", ".join(
                     f"{m.joint} by {m.limit_excess_rad:.3f} rad" for m in beyond)
+            if result.accepted:
+                line += f"; IMPLAUSIBLE, accepted: {result.reason}"
+            if result.notes:
+                line += "; note: " + "; ".join(result.notes)
+        elif result.status == "implausible":
+            line = f"[{k}/{len(tasks)}] {result.path.name}: IMPLAUSIBLE ({result.side} hand): {result.reason}"
         else:
             line = f"[{k}/{len(tasks)}] {result.path.name}: FAILED: {result.error}"
         bar.clear()

@@ -41,7 +41,7 @@ def test_the_same_input_gives_byte_identical_results(hand, tmp_path):
     validate(hand, data, tmp_path / "a", jobs=1, progress=quiet)
     validate(hand, data, tmp_path / "b", jobs=2, progress=quiet)
     first = result_files(tmp_path / "a")
-    assert len(first) == 3 * 5 + 1 and first == result_files(tmp_path / "b")
+    assert len(first) == 3 * 8 + 1 and first == result_files(tmp_path / "b")
 
 
 def check_complete(folder):
@@ -103,7 +103,7 @@ def test_coincident_markers_are_named_with_the_time(tmp_path):
             cells[tmcv:tmcv + 3] = cells[tmcd:tmcd + 3]
         rows.append(",".join(cells))
     (tmp_path / "bad.csv").write_text("\n".join(header + rows) + "\n")
-    with pytest.raises(handdyn.InputError, match=r"thumb_tmc is undefined at t = 0.8333 s \(frame \d+\)"):
+    with pytest.raises(handdyn.InputError, match=r"thumb_tmc is undefined at t = 1.7417 s \(frame 209\)"):
         smoothed_angles(tmp_path / "bad.csv")
 
 

@@ -67,15 +67,18 @@ def test_a_bad_recording_does_not_stop_the_others(tmp_path):
     assert done.returncode == 2
     out = tmp_path / "lab-validation"  # the default: a new folder beside the data
     assert (out / "a_good" / "simulated.csv").is_file()
-    assert not (out / "b_no_usp").exists() and not (out / "c_long_gap").exists()
+    # Without USP the index angles cannot be measured; the thumb's still are, and the one message
+    # names the missing marker with the angles it is needed for.
+    assert (out / "b_no_usp" / "simulated.csv").is_file() and not (out / "c_long_gap").exists()
+    assert "markers not found: USP (label 'USP'; for index_mcp, index_pip, index_dip)" in done.stdout
     errors = done.stderr.strip().splitlines()
-    assert len(errors) == 3 and all("Traceback" not in e for e in errors)
-    assert "marker USP not found" in done.stderr
+    assert len(errors) == 2 and all("Traceback" not in e for e in errors)
     assert "marker TMCP is missing for 30 frames" in done.stderr and "more than the 10 allowed" in done.stderr
     assert "d_not_a_recording.csv: not a recording" in done.stderr
     with open(out / "summary.csv") as handle:
         rows = list(csv.DictReader(handle))
-    assert [r["recording"] for r in rows if r["status"] == "failed"] == ["b_no_usp", "c_long_gap", "d_not_a_recording"]
+    assert [r["recording"] for r in rows if r["status"] == "failed"] == ["c_long_gap", "d_not_a_recording"]
+    assert {r["joint"] for r in rows if r["recording"] == "b_no_usp"} == {"thumb_tmc", "thumb_mcp", "thumb_ip"}
     # An existing results folder is not overwritten without --force.
     again = run("validate", data)
     assert again.returncode == 2 and "--force" in again.stderr
@@ -96,7 +99,10 @@ def test_inspect_reports_what_a_recording_holds():
     done = run("inspect", DATA / "subject1.csv", "--json")
     assert done.returncode == 0, done.stderr
     info = json.loads(done.stdout)
-    assert set(info) == {"format", "version", "frame_rate", "frames", "units", "markers"}
+    assert set(info) == {"format", "version", "frame_rate", "frames", "start_time_s", "duration_s", "units", "markers",
+                         "marker_gaps", "rigid_bodies", "notes"}
+    assert info["start_time_s"] == pytest.approx(109 / 120) and info["duration_s"] == pytest.approx(599 / 120)
+    assert info["marker_gaps"]["Hand:TMCV"] == {"missing_frames": 7, "gaps": 1, "longest_gap": 7}
     assert info["format"] == "motive-csv" and info["version"] == "1.23" and info["frame_rate"] == 120
     assert info["frames"] == 600 and info["units"] == "Millimeters" and len(info["markers"]) == 11
 
@@ -129,7 +135,7 @@ def test_parallel_and_dask_runs_give_the_serial_results(hand, tmp_path):
     validate(hand, data, tmp_path / "serial", jobs=1, progress=quiet)
     validate(hand, data, tmp_path / "parallel", jobs=2, progress=quiet)
     serial = _outputs(tmp_path / "serial")
-    assert len(serial) == 3 * 5 + 1
+    assert len(serial) == 3 * 8 + 1
     assert _outputs(tmp_path / "parallel") == serial
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         validate(hand, data, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=quiet)

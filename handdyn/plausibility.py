@@ -1,0 +1,105 @@
+"""Is a recording a hand at all? Checks on the raw measured angles and points, before any
+normalisation (which maps any signal onto the model's range and so hides sign, size and shape).
+
+Each check gives one-line findings; a recording with a finding is ``implausible``:
+
+- physiological range of every raw flexion angle (active range of motion of the American Academy
+  of Orthopaedic Surgeons, *Joint Motion: Method of Measuring and Recording*, 1965, widened by a
+  tolerance for skin-marker error), and the TMC excursion within Leon's range of the joint;
+- constancy of each rigid segment's length between two of its markers;
+- frame-to-frame jumps faster than a joint can move;
+- conditioning of every flexion sign reference;
+- hand size against the model (the median ratio of the measured segment lengths to Table 1's);
+- the side the geometry says against the side the labels or ``--side`` say.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from handdyn.marker_angles import MeasuredAngles
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Thresholds of the checks (validation.toml, [plausibility]); angles in [rad]."""
+
+    ranges_rad: dict[str, tuple[float, float]]
+    tmc_excursion_rad: float
+    outside_fraction: float
+    segment_spread: float
+    max_angular_speed: float
+    ill_conditioned_fraction: float
+    hand_size: tuple[float, float]
+
+    @classmethod
+    def from_config(cls, table: dict, leon_range) -> "Limits":
+        return cls(
+            ranges_rad={joint: (np.radians(lo), np.radians(hi)) for joint, (lo, hi) in table["ranges_deg"].items()},
+            tmc_excursion_rad=float(leon_range[1] - leon_range[0]),
+            outside_fraction=float(table["outside_fraction"]),
+            segment_spread=float(table["segment_spread"]),
+            max_angular_speed=float(table["max_angular_speed_rad_s"]),
+            ill_conditioned_fraction=float(table["ill_conditioned_fraction"]),
+            hand_size=(float(table["hand_size_ratio"][0]), float(table["hand_size_ratio"][1])),
+        )
+
+
+def segment_lengths(builder, protocol) -> dict[str, np.ndarray]:
+    """Per protocol segment, the distance between its two points in every frame [m]."""
+    out = {}
+    for name, spec in protocol.segments.items():
+        if protocol.markers_of(spec["points"]) <= set(builder.positions):
+            a, b = (builder.point(p) for p in spec["points"])
+            out[name] = np.linalg.norm(b - a, axis=1)
+    return out
+
+
+def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, model_lengths: dict[str, float],
+          frame_rate: float, limits: Limits) -> list[str]:
+    """The findings of every check (module docstring), one line each; none for a plausible hand."""
+    findings = []
+    angles = measured.angles
+    for joint in angles.names:
+        values = angles.column(joint)
+        if joint == "thumb_tmc":
+            excursion = float(np.ptp(values))
+            if excursion > limits.tmc_excursion_rad:
+                findings.append(f"thumb_tmc moves {np.degrees(excursion):.0f} deg, more than the joint's range "
+                                f"({np.degrees(limits.tmc_excursion_rad):.0f} deg, Leon)")
+        elif joint in limits.ranges_rad:
+            lo, hi = limits.ranges_rad[joint]
+            outside = np.mean((values < lo) | (values > hi))
+            if outside > limits.outside_fraction:
+                findings.append(f"{joint} reaches {np.degrees(values.min()):.0f} to {np.degrees(values.max()):.0f} deg, "
+                                f"outside {np.degrees(lo):.0f} to {np.degrees(hi):.0f} deg in {100 * outside:.0f} % of frames")
+        jump = np.abs(np.diff(values))
+        if jump.size and jump.max() * frame_rate > limits.max_angular_speed:
+            k = int(np.argmax(jump))
+            findings.append(f"{joint} jumps {np.degrees(jump[k]):.0f} deg between frames {k} and {k + 1} "
+                            f"(faster than {np.degrees(limits.max_angular_speed):.0f} deg/s: a swapped or lost marker?)")
+        bad = measured.sign_conditioning.get(joint, 0.0)
+        if bad > limits.ill_conditioned_fraction:
+            axis = protocol.angles[joint].flexion_axis
+            findings.append(f"{joint}: the flexion sign reference '{axis}' lies almost in the plane of the joint's "
+                            f"segments in {100 * bad:.0f} % of the bent frames, so the sign is decided by noise")
+    ratios = []
+    for name, length in lengths.items():
+        median = float(np.median(length))
+        p5, p95 = np.percentile(length, [5, 95])
+        if median > 0 and (p95 - p5) / median > limits.segment_spread:
+            a, b = protocol.segments[name]["points"]
+            findings.append(f"segment {name} ({a}-{b}) varies from {1e3 * p5:.0f} to {1e3 * p95:.0f} mm (5th-95th "
+                            f"percentile), more than {100 * limits.segment_spread:.0f} % of its median: not one rigid segment")
+        model = protocol.segments[name].get("model")
+        if model in model_lengths and median > 0:
+            ratios.append(median / model_lengths[model])
+    if ratios:
+        ratio = float(np.median(ratios))
+        lo, hi = limits.hand_size
+        if not lo <= ratio <= hi:
+            findings.append(f"hand size {ratio:.2f} x the model's (median over {len(ratios)} segments), outside "
+                            f"{lo:g}-{hi:g}: not a hand, or the units are wrong")
+    return findings

@@ -1,0 +1,40 @@
+"""Which hand a recording holds, and a left hand mirrored onto the right-hand model.
+
+Chirality: with the radial direction r (toward the thumb), the distal direction d (wrist to
+fingers) and a volar direction v (toward the palm), v . (r x d) > 0 for a right hand and < 0
+for a left one: a mirror image flips it, no rotation can. The protocol's ``[side]`` table says
+how to build r, d and v from its markers. A left hand is mirrored (x -> -x in the recording's
+frame; any reflection gives the same angles) before its angles are measured, so that flexion is
+positive for both hands.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SIDES = ("right", "left")
+SIDE_OPTIONS = ("auto", "right", "left")
+MIRROR = np.diag([-1.0, 1.0, 1.0])
+
+
+def chirality(builder, protocol) -> np.ndarray | None:
+    """Per frame, v . (r x d) / (|v| |r x d|) from the protocol's [side] directions (None without)."""
+    if not protocol.side:
+        return None
+    r, d, v = (builder.direction(protocol.side[k]) for k in ("radial", "distal", "volar"))
+    n = np.cross(r, d)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.einsum("ij,ij->i", n, v) / (np.linalg.norm(n, axis=1) * np.linalg.norm(v, axis=1))
+
+
+def side_from_geometry(score: np.ndarray | None) -> tuple[str | None, float]:
+    """The side the chirality scores say (None where they are absent or split), and the median."""
+    if score is None or not np.isfinite(score).any():
+        return None, float("nan")
+    median = float(np.nanmedian(score))
+    return ("right" if median > 0 else "left"), median
+
+
+def mirror(positions: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Marker positions mirrored through the recording's yz plane (a left hand made right)."""
+    return {name: xyz @ MIRROR for name, xyz in positions.items()}

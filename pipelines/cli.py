@@ -236,7 +236,8 @@ def cmd_validate(args) -> int:
         hand, args.data_dir, args.out, overwrite=args.force, markers=args.markers,
         config_path=args.config, max_gap=args.max_gap, start=args.start, jobs=args.jobs,
         scheduler=args.scheduler, resume=args.resume, method=args.method, export=args.export,
-        scaled=True if args.scaled else None,
+        scaled=True if args.scaled else None, protocol=args.protocol, side=args.side,
+        smoothing_hz=args.smoothing_hz, accept_implausible=True if args.accept_implausible else None,
     )
     ok = len(run.results) - len(run.failed)
     print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
@@ -245,20 +246,40 @@ def cmd_validate(args) -> int:
     return EXIT_BAD_INPUT if run.failed else 0
 
 
+def _measurement_config(args) -> dict:
+    """The validation config with the command line's measurement options applied."""
+    from pipelines.validation import load_config
+
+    config = load_config(args.config)
+    processing = config["processing"]
+    for key in ("protocol", "side", "smoothing_hz"):
+        if getattr(args, key) is not None:
+            processing[key] = getattr(args, key)
+    if args.max_gap is not None:
+        processing["max_gap_frames"] = args.max_gap
+    return config
+
+
 def cmd_angles(args) -> int:
     from handdyn.files import check_writable
     from handdyn.markerset import resolve_mapping
-    from pipelines.validation import load_config, smoothed_angles
+    from handdyn.protocols import load_protocol
+    from pipelines.validation import measure_file
 
     out = check_writable(args.out, args.force)
-    processing = load_config(args.config)["processing"]
-    mapping = resolve_mapping(args.markers, Path(args.recording).parent)
-    max_gap = args.max_gap if args.max_gap is not None else int(processing["max_gap_frames"])
-    angles = smoothed_angles(
-        args.recording, mapping, max_gap, float(processing["smoothing_p"]), bool(processing["normalize_abscissa"])
-    )
+    config = _measurement_config(args)
+    protocol = load_protocol(config["processing"]["protocol"])
+    mapping = resolve_mapping(args.markers, Path(args.recording).parent, tuple(protocol.markers))
+    measurement = measure_file(args.recording, config, mapping)
+    if measurement.findings and not args.accept_implausible:
+        raise InputError("implausible: " + "; ".join(measurement.findings) + " (--accept-implausible to write anyway)",
+                         path=args.recording)
+    angles = measurement.raw if args.raw else measurement.angles
     angles.write_csv(out)
-    print(f"wrote {out}: {len(angles)} frames, joint angles {', '.join(angles.names)} [rad]")
+    print(f"wrote {out}: {len(angles)} frames of a {measurement.side} hand ({measurement.side_evidence}), "
+          f"{'raw' if args.raw else measurement.smoothing} joint angles {', '.join(angles.names)} [rad]")
+    for line in measurement.notes + [f"implausible (accepted): {f}" for f in measurement.findings]:
+        print(f"handdyn angles: note: {line}", file=sys.stderr)
     return 0
 
 
@@ -270,8 +291,17 @@ def cmd_inspect(args) -> int:
         print(json.dumps(summary, indent=2))
         return 0
     print(f"{args.recording}: {summary['format']} (version {summary['version'] or '-'})")
-    print(f"  {summary['frames']} frames at {summary['frame_rate']:g} Hz, units {summary['units']}")
+    print(f"  {summary['frames']} frames at {summary['frame_rate']:g} Hz from t = {summary['start_time_s']:.6g} s "
+          f"({summary['duration_s']:.6g} s), units {summary['units']}")
     print(f"  {len(summary['markers'])} markers: {', '.join(summary['markers'])}")
+    gappy = {name: g for name, g in summary["marker_gaps"].items() if g["gaps"]}
+    if gappy:
+        print(f"  gaps in {len(gappy)} markers (frames missing / gaps / longest): "
+              + ", ".join(f"{name} {g['missing_frames']}/{g['gaps']}/{g['longest_gap']}" for name, g in gappy.items()))
+    for name, body in summary["rigid_bodies"].items():
+        print(f"  rigid body {name}: rotation {body['rotation_type']} ({body['rotation_columns']} columns)")
+    for note in summary["notes"]:
+        print(f"  note: {note}")
     return 0
 
 
@@ -377,6 +407,15 @@ def _resample(series, time):
     return TimeSeries(time, values, series.names, series.unit)
 
 
+def _measurement_options(p) -> None:
+    p.add_argument("--protocol", help="marker protocol: paper (default), skeleton (HumanIK joint centres), dorsal, "
+                   "or a protocol TOML file")
+    p.add_argument("--side", choices=("auto", "right", "left"),
+                   help="which hand (default auto: from the marker geometry); a left hand is mirrored onto the model")
+    p.add_argument("--smoothing-hz", type=float, metavar="HZ",
+                   help="zero-lag Butterworth low-pass at this cut-off instead of the paper's spline p = 0.998")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handdyn",
@@ -424,7 +463,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("validate", help="the paper's validation for every recording of a folder")
-    p.add_argument("data_dir", metavar="DATA_DIR", help="folder of recordings (.csv Motive, .c3d, .trc)")
+    p.add_argument("data_dir", metavar="DATA_DIR", help="folder of recordings (.csv Motive, .c3d, .trc, .tsv Qualisys)")
     p.add_argument("--out", help="output folder (default: DATA_DIR-validation beside the data)")
     p.add_argument("--markers", help="marker mapping TOML (default: DATA_DIR/markers.toml if present)")
     p.add_argument("--config", help="validation parameters TOML (default: the paper's)")
@@ -436,6 +475,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--export", choices=("opensim",), help="also write OpenSim .mot/.sto/.trc files")
     p.add_argument("--scaled", action="store_true",
                    help="also run each recording on the subject's own scaled model with the raw angles")
+    _measurement_options(p)
+    p.add_argument("--accept-implausible", action="store_true",
+                   help="run recordings that fail the plausibility checks anyway (status accepted-implausible)")
     p.add_argument("--jobs", type=int, help="recordings processed in parallel (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--resume", action="store_true",
@@ -444,11 +486,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("angles", help="marker-derived joint angles of one recording (smoothed)")
-    p.add_argument("recording", metavar="RECORDING", help="a .csv (Motive), .c3d or .trc file")
+    p.add_argument("recording", metavar="RECORDING", help="a .csv (Motive), .c3d, .trc or .tsv (Qualisys) file")
     p.add_argument("--out", required=True, metavar="ANGLES.csv", help="joint angles [rad]")
     p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
     p.add_argument("--config", help="validation parameters TOML (default: the paper's)")
     p.add_argument("--max-gap", type=int, help="longest occlusion filled, in frames (default: 10)")
+    _measurement_options(p)
+    p.add_argument("--raw", action="store_true", help="write the raw angles, before smoothing")
+    p.add_argument("--accept-implausible", action="store_true", help="write angles that fail the plausibility checks")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_angles)
 

@@ -1,0 +1,188 @@
+"""Real recordings from other labs (../shared/recordings, read in place; skipped where absent),
+checked against independent readers and independent angle computations."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from handdyn.measure import measure
+from handdyn.protocols import load_protocol
+from handdyn.recordings import read_recording
+
+ROOT = Path(__file__).resolve().parent.parent
+RECORDINGS = ROOT.parent / "shared" / "recordings"
+SKELETON = RECORDINGS / "rosemotion_SeanR06_Take_001.c3d"
+
+pytestmark = pytest.mark.skipif(not RECORDINGS.is_dir(), reason="../shared/recordings is not here")
+
+
+def inspect(path) -> dict:
+    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "inspect", str(path), "--json"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def c3d_header(path) -> dict:
+    import ezc3d
+
+    c3d = ezc3d.c3d(str(path))
+    point = c3d["parameters"]["POINT"]
+    used = int(point["USED"]["value"][0])
+    header = c3d["header"]["points"]
+    return {"frames": header["last_frame"] - header["first_frame"] + 1, "frame_rate": float(point["RATE"]["value"][0]),
+            "units": point["UNITS"]["value"][0], "markers": [s.strip() for s in point["LABELS"]["value"]][:used],
+            "start_time_s": header["first_frame"] / float(point["RATE"]["value"][0])}
+
+
+def motive_header(path) -> dict:
+    lines = path.read_text().splitlines()
+    first = lines[0].split(",")
+    meta = dict(zip(first[0::2], first[1::2]))
+    types, names = lines[2].split(","), lines[3].split(",")
+    markers = list(dict.fromkeys(n for t, n in zip(types, names) if t == "Marker"))
+    return {"frames": int(meta["Total Exported Frames"]), "frame_rate": float(meta["Export Frame Rate"]),
+            "units": meta["Length Units"], "markers": markers}
+
+
+def trc_header(path) -> dict:
+    lines = path.read_text().splitlines()
+    meta = dict(zip(lines[1].split("\t"), lines[2].split("\t")))
+    return {"frames": int(meta["NumFrames"]), "frame_rate": float(meta["DataRate"]), "units": meta["Units"],
+            "markers": [n for n in lines[3].split("\t")[2:] if n.strip()]}
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in RECORDINGS.glob("*") if p.suffix in (".c3d", ".csv", ".trc"))
+                         if RECORDINGS.is_dir() else [])
+def test_inspect_agrees_with_the_files_own_header(name):
+    path = RECORDINGS / name
+    expected = {".c3d": c3d_header, ".csv": motive_header, ".trc": trc_header}[path.suffix](path)
+    info = inspect(path)
+    for key, value in expected.items():
+        assert info[key] == pytest.approx(value) if isinstance(value, float) else info[key] == value, key
+    assert info["duration_s"] == pytest.approx((info["frames"] - 1) / info["frame_rate"])
+
+
+def test_the_tennis_serve_gaps_are_counted_as_its_nans():
+    import ezc3d
+
+    path = RECORDINGS / "ktk_tennis_serve_nan.c3d"
+    c3d = ezc3d.c3d(str(path))
+    labels = c3d["parameters"]["POINT"]["LABELS"]["value"]
+    points = c3d["data"]["points"]
+    gaps = inspect(path)["marker_gaps"]
+    for k, label in enumerate(labels):
+        missing = ~np.isfinite(points[:3, k, :]).all(axis=0)
+        assert gaps[label]["missing_frames"] == int(missing.sum()), label
+
+
+# --- The skeleton C3D through the joint-centre protocol ---------------------------------------
+
+def _points(side):
+    import ezc3d
+
+    c3d = ezc3d.c3d(str(SKELETON))
+    labels = c3d["parameters"]["POINT"]["LABELS"]["value"]
+    return lambda name: c3d["data"]["points"][:3, labels.index(f"{side}Hand{name}"), :].T
+
+
+def independent_angles(get, mirror_axis=None):
+    """The five flexion angles in [deg] by plain numpy. A left hand is first mirrored (through the
+    plane normal to ``mirror_axis``, another reflection than handdyn's). A palm frame per frame
+    (x radial, y distal, z = x x y, volar for a right hand); the MCP as the turn of the finger's
+    direction in the palm's yz plane; the other joints from arccos of successive bone directions,
+    signed by the bend about radial (index) or the palm normal (thumb)."""
+    names = ("", "Index1", "Index2", "Index3", "Index4", "Middle1", "Pinky1", "Thumb1", "Thumb2", "Thumb3", "Thumb4")
+    flip = np.where(np.arange(3) == mirror_axis, -1.0, 1.0)
+    p = {n: get(n) * flip for n in names}
+    radial = p["Index1"] - p["Pinky1"]
+    normal = np.cross(radial, p["Middle1"] - p[""])
+
+    def hinge(a, b, c, axis):
+        u, w = p[b] - p[a], p[c] - p[b]
+        cos = np.einsum("ij,ij->i", u, w) / (np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1))
+        sign = np.sign(np.einsum("ij,ij->i", np.cross(u, w), axis))
+        return np.degrees(sign * np.arccos(np.clip(cos, -1, 1)))
+
+    def mcp():
+        x = radial / np.linalg.norm(radial, axis=1)[:, None]
+        z = normal / np.linalg.norm(normal, axis=1)[:, None]
+        y = np.cross(z, x)
+        u, w = p["Index1"] - p[""], p["Index2"] - p["Index1"]
+        angle_u = np.arctan2(np.einsum("ij,ij->i", u, z), np.einsum("ij,ij->i", u, y))
+        angle_w = np.arctan2(np.einsum("ij,ij->i", w, z), np.einsum("ij,ij->i", w, y))
+        return np.degrees(np.angle(np.exp(1j * (angle_w - angle_u))))  # flexion turns distal toward volar
+
+    return {
+        "index_mcp": mcp(),
+        "index_pip": hinge("Index1", "Index2", "Index3", radial),
+        "index_dip": hinge("Index2", "Index3", "Index4", radial),
+        "thumb_mcp": hinge("Thumb1", "Thumb2", "Thumb3", normal),
+        "thumb_ip": hinge("Thumb2", "Thumb3", "Thumb4", normal),
+    }
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_the_skeleton_gives_the_flexion_angles_of_either_hand(side):
+    recording = read_recording(SKELETON)
+    measured = measure(recording, load_protocol("skeleton"), side=side)
+    assert measured.side == side
+    reference = independent_angles(_points(side.capitalize()), None if side == "right" else 1)
+    for joint, expected in reference.items():
+        rms = np.sqrt(np.mean((np.degrees(measured.raw.column(joint)) - expected) ** 2))
+        assert rms < 0.5, (joint, rms)
+    if side == "right":  # this hand moves: its PIP and DIP flex to 57 and 55 degrees, positive
+        assert np.degrees(measured.raw.column("index_pip").max()) > 50
+        assert np.degrees(measured.raw.column("index_dip").max()) > 50
+
+
+def test_the_side_is_found_from_the_geometry_and_both_hands_need_a_choice():
+    from handdyn.errors import InputError
+
+    recording = read_recording(SKELETON)
+    protocol = load_protocol("skeleton")
+    right = {k: v for k, v in recording.markers.items() if not k.startswith("Left")}
+    found = measure(replace(recording, markers=right), protocol)
+    assert found.side == "right" and found.side_evidence.startswith("marker geometry")
+    left = {k: v for k, v in recording.markers.items() if not k.startswith("Right")}
+    assert measure(replace(recording, markers=left), protocol).side == "left"
+    with pytest.raises(InputError, match="both a right and a left hand"):
+        measure(recording, protocol)
+
+
+def test_a_left_hand_mirrored_from_a_right_one_gives_the_same_angles():
+    recording = read_recording(SKELETON)
+    protocol = load_protocol("skeleton")
+    right = {k: v for k, v in recording.markers.items() if k.startswith("RightHand")}
+    flip = np.array([1.0, 1.0, -1.0])  # another reflection than handdyn's own
+    left = {k.replace("Right", "Left"): v * flip for k, v in right.items()}
+    a = measure(replace(recording, markers=right), protocol)
+    b = measure(replace(recording, markers=left), protocol)
+    assert (a.side, b.side) == ("right", "left")
+    assert np.abs(a.raw.values - b.raw.values).max() < 1e-9
+    assert np.degrees(b.raw.column("index_pip").max()) > 50  # flexion positive for the left hand too
+
+
+def test_gait_markers_mapped_onto_the_hand_are_implausible(tmp_path):
+    data = tmp_path / "lab"
+    data.mkdir()
+    (data / "gait.c3d").symlink_to(RECORDINGS / "ezc3d_Qualisys.c3d")
+    # A right leg and pelvis named as the paper's hand markers.
+    (data / "markers.toml").write_text('[markers]\nIE = "R_FM1"\nIDIP = "R_FCC"\nIPIP = "R_TAM"\nIMCP = "R_FLE"\n'
+                                       'TE = "R_FM5"\nTIP = "R_FAL"\nTMCP = "R_TTC"\nTMCD = "R_FTC"\nTMCV = "R_FME"\n'
+                                       'RSP = "R_IAS"\nUSP = "L_IAS"\n')
+    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    summary = (tmp_path / "out" / "summary.csv").read_text().splitlines()
+    assert len(summary) == 2 and ",implausible," in summary[1]
+    assert "hand size" in summary[1] and "x the model's" in summary[1]
+    assert "IMPLAUSIBLE" in done.stdout
+    assert not (tmp_path / "out" / "gait").exists()

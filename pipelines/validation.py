@@ -197,6 +197,7 @@ class RecordingResult:
     smoothing: str = ""
     smoothing_rms_rad: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)  # what was not measured, the reader's repairs
+    tmc_measured_rad: float = float("nan")      # the raw Barroso TMC angle at the end of the take
 
     @property
     def reason(self) -> str:
@@ -217,6 +218,8 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
         result.measurement, result.side, result.findings = measurement, measurement.side, measurement.findings
         result.smoothing, result.smoothing_rms_rad = measurement.smoothing, measurement.smoothing_rms_rad
         result.notes = measurement.notes
+        if "thumb_tmc" in measurement.raw.names:
+            result.tmc_measured_rad = float(np.median(measurement.raw.column("thumb_tmc")[-10:]))
         result.angles = measurement.angles
         result.accepted = bool(processing["accept_implausible"])
         if result.findings and not result.accepted:
@@ -326,12 +329,15 @@ def write_summary(results: list[RecordingResult], config: dict, path: Path) -> N
                 writer.writerow([r.name, r.side, "", "", "", "", "", "", "", r.status, r.reason])
                 continue
             tmc = r.tmc_pinch_rad
+            # Without a measured TMC angle the model's thumb_tmc holds still: no Q1 to compare.
+            tmc_cells = ([f"{tmc:.4f}", _within(tmc, barroso), _within(tmc, leon)]
+                         if "thumb_tmc" in r.measured_joints else ["", "", ""])
             by_joint = {m.joint: m for m in r.metrics}
             for joint in r.measured_joints:
                 m = by_joint[joint]
                 writer.writerow([
-                    r.name, r.side, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}", f"{tmc:.4f}",
-                    _within(tmc, barroso), _within(tmc, leon), f"{m.limit_excess_rad:.6g}", r.status,
+                    r.name, r.side, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}", *tmc_cells,
+                    f"{m.limit_excess_rad:.6g}", r.status,
                     r.reason if r.accepted else "",
                 ])
 
@@ -350,7 +356,12 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
     ok = [r for r in results if r.ok]
     barroso, leon = literature_ranges(config)
     paper3, paper4 = config["paper"]["table3"], config["paper"]["table4"]
-    measured = [m for r in ok for m in r.metrics if m.joint in MEASURED_JOINTS]
+    measured = [m for r in ok for m in r.metrics if m.joint in r.measured_joints]
+
+    def per_joint(r, cell):
+        by_joint = {m.joint: m for m in r.metrics}
+        return [cell(by_joint[j]) if j in r.measured_joints else "-" for j in MEASURED_JOINTS]
+
     rs = [m.r for m in measured]
     diffs = [m.endpoint_difference_percent for m in measured]
     sections = []
@@ -369,25 +380,26 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
             paragraph("Correlation coefficient r per recording and joint:"),
             table(
                 ["recording"] + list(MEASURED_JOINTS),
-                [[r.name] + [f"{m.r:.4f}" for m in r.metrics if m.joint in MEASURED_JOINTS] for r in ok],
+                [[r.name] + per_joint(r, lambda m: f"{m.r:.4f}") for r in ok],
             ),
             paragraph("End-point difference [%] per recording and joint:"),
             table(
                 ["recording"] + list(MEASURED_JOINTS),
-                [[r.name] + [f"{m.endpoint_difference_percent:.3g}" for m in r.metrics
-                             if m.joint in MEASURED_JOINTS] for r in ok],
+                [[r.name] + per_joint(r, lambda m: f"{m.endpoint_difference_percent:.3g}") for r in ok],
             ),
         ]))
     rows = []
     for k, r in enumerate(results):
         paper_s = paper4["seconds"][k] if k < len(paper4["seconds"]) else float("nan")
         paper_q = paper4["tmc_pinch_rad"][k] if k < len(paper4["tmc_pinch_rad"]) else float("nan")
-        if r.ok:
+        if r.ok and "thumb_tmc" not in r.measured_joints:
+            rows.append([r.name, f"{paper_s:.3f}", f"{r.seconds:.3f}", f"{paper_q:.4f}", "not measured", "", ""])
+        elif r.ok:
             rows.append([r.name, f"{paper_s:.3f}", f"{r.seconds:.3f}", f"{paper_q:.4f}", f"{r.tmc_pinch_rad:.4f}",
                          "yes" if _within(r.tmc_pinch_rad, barroso) else "no",
                          "yes" if _within(r.tmc_pinch_rad, leon) else "no"])
         else:
-            rows.append([r.name, f"{paper_s:.3f}", "failed", f"{paper_q:.4f}", "", "", ""])
+            rows.append([r.name, f"{paper_s:.3f}", r.status, f"{paper_q:.4f}", "", "", ""])
     sections.append(("Table 4: TMC angle in the pinch posture and computation time", [
         paragraph(f"Barroso: {config['literature']['barroso_mean_sd'][0]} ± {config['literature']['barroso_mean_sd'][1]} rad "
                   f"({barroso[0]:.4f} to {barroso[1]:.4f}); Leon: {leon[0]} to {leon[1]} rad. The paper's k-th "
@@ -435,6 +447,12 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
             [r.name, r.side or "-", r.status, r.reason if r.findings else "-", r.smoothing or "-"]
             + [f"{np.degrees(r.smoothing_rms_rad[j]):.2f}" if j in r.smoothing_rms_rad else "-" for j in MEASURED_JOINTS]
             for r in results]),
+        paragraph("The measured (raw) TMC angle at the end of the take beside Barroso's and Leon's ranges. Barroso's "
+                  "frame measures from its z axis (TMCD to TMCV), so this value depends on where those markers sit; "
+                  "the table above (Q1 in the pinch) compares the model's simulated TMC angle, as the paper does."),
+        table(["recording", "measured TMC at the end [rad]", "within Barroso", "within Leon"], [
+            [r.name, f"{r.tmc_measured_rad:.4f}", "yes" if _within(r.tmc_measured_rad, barroso) else "no",
+             "yes" if _within(r.tmc_measured_rad, leon) else "no"] for r in results if np.isfinite(r.tmc_measured_rad)]),
     ]))
     failed = [r for r in results if not r.ok]
     if failed:
@@ -530,7 +548,7 @@ def _resumed(path: Path, folder: Path, fingerprint: dict) -> RecordingResult | N
                            findings=saved.get("findings", []), accepted=saved.get("accepted", False),
                            joints_measured=tuple(saved.get("joints_measured", MEASURED_JOINTS)),
                            smoothing=saved.get("smoothing", ""), smoothing_rms_rad=saved.get("smoothing_rms_rad", {}),
-                           notes=saved.get("notes", []))
+                           notes=saved.get("notes", []), tmc_measured_rad=saved.get("tmc_measured_rad", float("nan")))
 
 
 def process_recording(task: tuple) -> RecordingResult:
@@ -554,6 +572,7 @@ def process_recording(task: tuple) -> RecordingResult:
             "side": result.side, "findings": result.findings, "accepted": result.accepted,
             "joints_measured": list(result.measured_joints),
             "smoothing": result.smoothing, "smoothing_rms_rad": result.smoothing_rms_rad, "notes": result.notes,
+            "tmc_measured_rad": result.tmc_measured_rad,
         }, indent=1))
     return replace(result, angles=None, run=None, plane_angles=None, scaled_run=None, subject_urdf=None,
                    measurement=None, joints_measured=result.measured_joints)
@@ -643,9 +662,11 @@ def validate(
             worst = max((m for m in result.metrics if m.joint in result.measured_joints),
                         key=lambda m: m.endpoint_difference_percent)
             how = "resumed (up to date)" if result.resumed else f"ok in {result.seconds:.2f} s, {result.side} hand"
+            tmc = (f"TMC in pinch {result.tmc_pinch_rad:.4f} rad" if "thumb_tmc" in result.measured_joints
+                   else "TMC not measured")
             line = (f"[{k}/{len(tasks)}] {result.path.name}: {how}; r min "
-                    f"{min(m.r for m in result.metrics):.4f}, end-point max "
-                    f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); TMC in pinch {result.tmc_pinch_rad:.4f} rad")
+                    f"{min(m.r for m in result.metrics if m.joint in result.measured_joints):.4f}, end-point max "
+                    f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); {tmc}")
             beyond = [m for m in result.metrics if m.limit_excess_rad > 0]
             if beyond:
                 line += "; warning: beyond the joint limits: " + ", ".join(

@@ -261,3 +261,21 @@ def test_butterworth_smoothing_has_the_analytic_zero_lag_response():
         assert np.abs(out - gain * signal[1000:-1000]).max() < 2e-3, f
     with pytest.raises(InputError, match="below the Nyquist frequency"):
         butterworth_lowpass(signal, rate, 150.0)
+
+
+def test_the_tmc_angle_is_unwrapped_across_plus_minus_180_degrees():
+    """V1 swept from 170 to 190 degrees in Barroso's zx plane: atan2 wraps at 180, the angle must not."""
+    from handdyn.marker_angles import protocol_angles
+    from handdyn.protocols import PointBuilder
+
+    n = 41
+    truth = np.radians(np.linspace(170.0, 190.0, n))
+    tmcd, tmcv = np.tile([0.0, 0.0, -0.008], (n, 1)), np.tile([0.0, 0.0, 0.008], (n, 1))
+    rsp = np.tile([0.0, -0.05, 0.0], (n, 1))  # x = unit(RSP - B) x z = -y x z = -x ... so x points along -x
+    x_axis = np.cross(rsp[0] / np.linalg.norm(rsp[0]), [0.0, 0.0, 1.0])
+    tmcp = 0.04 * (np.cos(truth)[:, None] * np.array([0.0, 0.0, 1.0]) + np.sin(truth)[:, None] * x_axis)
+    protocol = load_protocol("paper")
+    builder = PointBuilder(protocol, {"TMCD": tmcd, "TMCV": tmcv, "RSP": rsp, "TMCP": tmcp})
+    angle = protocol_angles(builder, protocol, np.arange(n) / 100.0, ["thumb_tmc"]).angles.column("thumb_tmc")
+    assert np.abs(np.diff(angle)).max() < np.radians(1.0)
+    assert np.abs(np.angle(np.exp(1j * (angle - truth)))).max() < 1e-12 and np.ptp(angle) == pytest.approx(np.radians(20))

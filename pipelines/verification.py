@@ -1,12 +1,24 @@
 """The paper's verification (Fig. 7): sigmoid kinematics -> RNEA torques -> ABA -> Table 2.
 
-The kinematics are built exactly as the paper's section "Model Verification" says: a time vector
-of 4300 samples over 10.37 s; 150 samples at 0, the sigmoid of eq. 9 (a = 1.2, b = 1, c = 5) at
-the time samples in between, 150 samples at 1; a smoothing spline (p = 0.99) through all of it;
+The kinematics follow the paper's section "Model Verification": a time vector of 4300 samples
+over 10.37 s; flat segments of 150 samples at the start level 0 and the end level 1 and the
+sigmoid of eq. 9 (b = 1, c = 5) between them; a smoothing spline (p = 0.99) through all of it;
 then the signal is normalised to each joint's range, its minimum at the initial pose and its
-maximum at the lateral pinch posture ("Inputs of the torque equations"). Because a = 1.2 exceeds
-the end level 1, the smoothed signal peaks near t = 9.8 s and settles back: the expected end
-point is 83 % of the way to the pinch posture. All parameters are in verification.toml.
+maximum at the lateral pinch posture ("Inputs of the torque equations").
+
+How the flat segments and the sigmoid meet is left open by the text; verification.toml keeps
+three readings, and ``reading`` chooses one:
+
+- ``flat_ends`` (default): the logistic scaled so that it meets both flat segments without a
+  jump. It is the reading that agrees with every statement of the paper: "a sigmoid function with
+  horizontal beginning and end segments", Fig. 9's monotone S-curves, Fig. 10's hand reaching the
+  lateral pinch posture (the normalisation's end point), the 4300 points over 10.37 s, and
+  end-point differences of a few % on every joint (a motion that ends at rest ends where its
+  torques took it; one that is still moving at the end would make the end-point metric a
+  measure of lag). Its amplitude (1.2) is immaterial: the scaling removes it.
+- ``literal``: 1.2 times the logistic between flat segments at 0 and 1, word for word; it
+  overshoots the end level, so the smoothed signal peaks near 9.8 s and ends at 83 % of the way.
+- ``logistic``: the plain logistic over the whole 10.37 s, no flat segments; it starts moving.
 """
 
 from __future__ import annotations
@@ -35,22 +47,46 @@ def load_config(path: str | Path | None = None) -> dict:
     return load_toml(CONFIG_NAME, path)
 
 
+def reading_of(kinematics: dict) -> tuple[str, dict]:
+    """The name and parameters of the configured reading of the paper's recipe."""
+    name = kinematics["reading"]
+    readings = kinematics.get("readings", {})
+    if name not in readings:
+        raise InputError(f"unknown reading '{name}': expected one of {', '.join(readings)}", field="kinematics.reading")
+    return name, readings[name]
+
+
 def sigmoid_signal(kinematics: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Time [s] and the smoothed, unnormalised sigmoid signal of the paper's verification."""
+    """Time [s] and the smoothed, unnormalised sigmoid signal of the paper's verification, in the
+    configured reading (module docstring)."""
+    _, reading = reading_of(kinematics)
     n = int(kinematics["samples"])
-    plateau = int(kinematics["plateau_samples"])
+    plateau = int(reading["plateau_samples"])
     if plateau < 0 or n <= 2 * plateau + 1 or n < 10:
         raise InputError(f"samples ({n}) must be at least 10 and exceed 2 * plateau_samples ({plateau}) + 1",
                          field="samples")
     if not float(kinematics["duration_s"]) > 0:
         raise InputError(f"duration must be positive, got {kinematics['duration_s']}", field="duration_s")
     time = np.linspace(0.0, float(kinematics["duration_s"]), n)
+    start, end = float(kinematics["start_level"]), float(kinematics["end_level"])
+    curve = sigmoid(time, reading["amplitude"], kinematics["steepness"], kinematics["shift_s"])
+    if reading["append"] and plateau > 0:
+        # The flat segments lengthen the signal at the same spacing; the logistic keeps its clock.
+        if reading["meet_plateaus"]:
+            curve = start + (curve - curve[0]) / (curve[-1] - curve[0]) * (end - start)
+        raw = np.concatenate([np.full(plateau, start), curve, np.full(plateau, end)])
+        time = np.arange(raw.size) * (time[1] - time[0])
+        return time, SmoothingSpline(time, raw, kinematics["smoothing_p"])(time)
+    middle = slice(plateau, n - plateau)
+    if reading["meet_plateaus"] and plateau > 0:
+        # The value at the last start-level sample maps to the start level, the value at the first
+        # end-level sample to the end level: the joined signal is continuous.
+        low, high = curve[plateau - 1], curve[n - plateau]
+        curve = start + (curve - low) / (high - low) * (end - start)
     raw = np.empty(n)
-    raw[:plateau] = kinematics["start_level"]
-    raw[n - plateau:] = kinematics["end_level"]
-    raw[plateau:n - plateau] = sigmoid(
-        time[plateau:n - plateau], kinematics["amplitude"], kinematics["steepness"], kinematics["shift_s"]
-    )
+    raw[:plateau] = start
+    raw[n - plateau:] = end
+    raw[middle] = curve[middle]
     return time, SmoothingSpline(time, raw, kinematics["smoothing_p"])(time)
 
 
@@ -135,10 +171,10 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> l
                     f"{'on' if config['dynamics']['gravity'] else 'off'}."
                 ),
                 paragraph(
-                    "The expected kinematics follow the paper's recipe literally (eq. 9 with a = 1.2 "
-                    "and plateaus at 0 and 1, smoothing spline p = 0.99, min-max normalisation to "
-                    "the initial and pinch postures), so they peak at the pinch posture near 9.8 s "
-                    "and end 83 % of the way there.", "note"),
+                    f"Reading of the paper's recipe that ran: {reading_of(config['kinematics'])[0]}, "
+                    f"{reading_of(config['kinematics'])[1]['description']}. Then a smoothing spline "
+                    "p = 0.99 and min-max normalisation to the initial and pinch postures "
+                    "(pipelines/verification.py explains the readings).", "note"),
             ]),
         ],
     )

@@ -10,13 +10,39 @@ from pipelines.cli import main
 from pipelines.verification import expected_kinematics, load_config, run_verification, sigmoid_signal
 
 
-def test_signal_is_the_papers_recipe():
-    kinematics = dict(load_config()["kinematics"], smoothing_p=1.0)  # p = 1: no smoothing
-    time, signal = sigmoid_signal(kinematics)
+def _kinematics(reading, **changes):
+    return dict(load_config()["kinematics"], reading=reading, **changes)
+
+
+def test_the_literal_reading_is_the_text_word_for_word():
+    time, signal = sigmoid_signal(_kinematics("literal", smoothing_p=1.0))  # p = 1: no smoothing
     assert time.size == 4300 and time[0] == 0 and time[-1] == pytest.approx(10.37)
     assert np.allclose(signal[:150], 0, atol=1e-9) and np.allclose(signal[-150:], 1, atol=1e-9)
     middle = time[150:-150]
     assert np.allclose(signal[150:-150], 1.2 / (1 + np.exp(-(middle - 5))), atol=1e-9)
+
+
+def test_the_default_reading_joins_the_logistic_to_the_flat_segments_without_a_jump():
+    time, signal = sigmoid_signal(_kinematics("flat_ends", smoothing_p=1.0))
+    logistic = 1 / (1 + np.exp(-(time - 5)))
+    scaled = (logistic - logistic[149]) / (logistic[4150] - logistic[149])
+    assert time.size == 4300 and time[-1] == pytest.approx(10.37)
+    assert np.allclose(signal[:150], 0, atol=1e-9) and np.allclose(signal[-150:], 1, atol=1e-9)
+    assert np.allclose(signal[150:-150], scaled[150:-150], atol=1e-9)
+    assert np.abs(np.diff(signal)).max() < 1.1 * np.diff(scaled).max()  # no jump where they meet
+
+
+def test_the_default_expected_motion_is_an_s_curve_from_rest_to_the_pinch(hand):
+    expected = expected_kinematics(hand, load_config()["kinematics"])
+    pinch = hand.posture("lateral_pinch")
+    q = expected.values
+    velocity = np.gradient(q, expected.time, axis=0)
+    # Monotone up to the smoothing spline's ringing (1e-6 of the range), at rest at both ends up to
+    # the same ringing (0.15 % of the peak velocity at t = 0), and at the pinch posture at the end.
+    assert (np.diff(q, axis=0) >= -2e-6 * pinch).all()
+    assert (np.abs(velocity[0]) <= 0.0015 * np.abs(velocity).max(axis=0)).all()
+    assert (np.abs(q[-1] - pinch) <= 1e-4 * pinch).all()
+    assert (np.abs(q[0]) <= 1e-4 * pinch).all()
 
 
 def test_expected_kinematics_span_initial_to_pinch(hand):

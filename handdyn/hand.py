@@ -16,15 +16,20 @@ URDF_NAME = "right_hand.urdf"
 STANDARD_GRAVITY = 9.81  # [m/s^2], the paper's g
 
 
-def default_urdf_path() -> Path:
-    """The packaged right-hand URDF: inside an installed wheel, or ``urdf/`` of a checkout."""
-    packaged = resources.files("handdyn").joinpath("urdf", URDF_NAME)
+#: Packaged models by name: the default (the paper's planar digits, Table 1 cylinders) and the
+#: MotionView-faithful one (handdyn.motionview: 3D thumb axes, the file's inertias, a 2-DOF TMC).
+MODELS = {"default": URDF_NAME, "motionview": "motionview_hand.urdf"}
+
+
+def default_urdf_path(name: str = URDF_NAME) -> Path:
+    """A packaged URDF: inside an installed wheel, or ``urdf/`` of a checkout."""
+    packaged = resources.files("handdyn").joinpath("urdf", name)
     if packaged.is_file():
         return Path(str(packaged))
-    checkout = Path(__file__).resolve().parent.parent / "urdf" / URDF_NAME
+    checkout = Path(__file__).resolve().parent.parent / "urdf" / name
     if checkout.is_file():
         return checkout
-    raise FileNotFoundError(f"{URDF_NAME} is neither in the installed package nor in a checkout")
+    raise FileNotFoundError(f"{name} is neither in the installed package nor in a checkout")
 
 
 @dataclass
@@ -111,7 +116,8 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
     """Load a hand model.
 
     Args:
-        urdf: A URDF file; the packaged ``right_hand.urdf`` when None. Any URDF with
+        urdf: A URDF file, or a packaged model's name (``default``, ``motionview``); the packaged
+            ``right_hand.urdf`` when None. Any URDF with
             single-DOF joints loads (e.g. a scaled subject model); digits and postures are
             those of the packaged hand when its joint names match, and empty otherwise.
 
@@ -119,17 +125,26 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
         A :class:`Hand`; ``hand.model`` is the Pinocchio model (built with
         ``pinocchio.buildModelsFromUrdf``).
     """
-    path = default_urdf_path() if urdf is None else Path(urdf)
+    if urdf is None or str(urdf) in MODELS:
+        path = default_urdf_path(MODELS[str(urdf or "default")])
+    else:
+        path = Path(urdf)
     model, visual = load_urdf_model(path)
     if model.nq != model.nv:
         raise InputError(f"{path}: expected single-DOF joints (nq == nv), got nq={model.nq}, nv={model.nv}")
     names = tuple(model.names[1:])
-    if names == JOINT_NAMES:
+    if set(JOINT_NAMES) <= set(names):
         table = load_parameters()
         # The parameter table describes the packaged hand only (a subject's URDF has its own sizes).
         parameters = table if path.resolve() == default_urdf_path().resolve() else None
         digits = dict(DIGIT_JOINTS)
-        postures = dict(table.postures)
+        # Joints beyond the 15 (the motionview model's unactuated thumb_tmc_2) hold 0 in a posture.
+        order = [names.index(n) for n in JOINT_NAMES]
+        postures = {}
+        for posture, values in table.postures.items():
+            q = np.zeros(model.nq)
+            q[order] = values
+            postures[posture] = q
     else:
         parameters, digits = None, {}
         postures = {"initial": np.zeros(model.nq)}

@@ -45,7 +45,9 @@ def _initial_state(hand, text: str | None, what: str) -> np.ndarray | None:
 def _load_hand(args):
     from handdyn.hand import load_hand
 
-    return load_hand(args.urdf)
+    if args.urdf and args.model:
+        raise InputError("give --urdf or --model, not both")
+    return load_hand(args.urdf or args.model)
 
 
 def cmd_verify(args) -> int:
@@ -54,6 +56,12 @@ def cmd_verify(args) -> int:
     hand = _load_hand(args)
     result, files = verify(hand, args.out, overwrite=args.force, config_path=args.config, posture=args.posture)
     worst = max(result.metrics, key=lambda m: m.endpoint_difference_percent)
+    if "thumb_tmc_2" in hand.joint_names:
+        mean = np.mean([m.endpoint_difference_percent for m in result.metrics])
+        print(f"verification on the motionview model: end-point difference mean {mean:.2f} %, max "
+              f"{worst.endpoint_difference_percent:.2f} % ({worst.joint}) (paper: mean 1.90 %, max 7.21 %)")
+        print(f"wrote {len(files)} files to {args.out}/ (open {Path(args.out) / 'report.html'})")
+        return 0
     print(
         f"verification: {len(result.metrics)} joints, end-point difference max "
         f"{worst.endpoint_difference_percent:.2e} % ({worst.joint}), r min "
@@ -423,6 +431,9 @@ def build_parser() -> argparse.ArgumentParser:
         "from torques, and the lateral-pinch verification. SI units in files (s, rad, N m).",
     )
     parser.add_argument("--urdf", help="hand model URDF (default: the packaged right_hand.urdf)")
+    parser.add_argument("--model", choices=("default", "motionview"),
+                        help="a packaged model: default (the paper's planar digits) or motionview (built from the "
+                        "authors' MotionView file: 3D thumb axes, its inertias, a 2-DOF TMC)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("verify", help="the paper's verification: sigmoid kinematics -> RNEA -> ABA -> Table 2")

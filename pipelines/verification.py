@@ -181,12 +181,244 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> l
     return files + [out / n for n in ("angles.png", "torques.png", "animation.html", "report.html")]
 
 
+# --- The paper's verification process on the motionview model --------------------------------
+
+INERTIA_CHOICES = ("cylinder", "motionview")
+SECOND_TMC = "thumb_tmc_2"
+
+
+def is_motionview(hand: Hand) -> bool:
+    return SECOND_TMC in hand.joint_names
+
+
+def planar_torque_model(default: Hand, motionview: Hand, inertia: str) -> Hand:
+    """The paper's planar equations as a model: the default hand, its segments' moments of inertia
+    Table 1's cylinders (``cylinder``) or the MotionView tensors (``motionview``: each body's
+    tensor about its centre of mass, turned into the default segment's frame; masses and centres
+    of mass stay Table 1's)."""
+    import pinocchio as pin
+    from dataclasses import replace
+
+    if inertia not in INERTIA_CHOICES:
+        raise InputError(f"unknown inertia '{inertia}': expected one of {', '.join(INERTIA_CHOICES)}",
+                         field="motionview.inertia")
+    if inertia == "cylinder":
+        return default
+    model = default.model.copy()
+    data = default.model.createData()
+    pin.forwardKinematics(default.model, data, np.zeros(default.nq))
+    for name in default.joint_names:
+        joint = default.model.getJointId(name)
+        # The thumb metacarpal hangs from thumb_tmc_2 in the motionview model.
+        source = motionview.model.getJointId(SECOND_TMC if name == "thumb_tmc" else name)
+        rotation = data.oMi[joint].rotation  # both models' link frames: palm axes at q = 0 (motionview)
+        inertia_cm = rotation.T @ motionview.model.inertias[source].inertia @ rotation
+        current = model.inertias[joint]
+        model.inertias[joint] = pin.Inertia(current.mass, current.lever, inertia_cm)
+    return replace(default, model=model, _gravity_models={})
+
+
+def run_on_motionview(default: Hand, motionview: Hand, config: dict, inertia: str,
+                      simulated: Hand | None = None) -> DynamicsRun:
+    """The paper's verification process: torques of the planar equations (``inertia`` as
+    :func:`planar_torque_model`) for the expected motion, applied to the motionview model (or
+    ``simulated``, a variant of it) from the start the config says (MotionView's: at rest);
+    metrics on the 15 actuated joints."""
+    from handdyn.dynamics import inverse_dynamics, simulate
+    from handdyn.metrics import compare
+
+    settings, dynamics = config["motionview"], config["dynamics"]
+    seconds = {}
+    start = clock.perf_counter()
+    expected = expected_kinematics(default, config["kinematics"])
+    seconds["kinematics"] = clock.perf_counter() - start
+    start = clock.perf_counter()
+    if inertia == "own":  # the motionview model's own inverse dynamics, its 15 actuated joints
+        own = TimeSeries(expected.time, expected.select(motionview.joint_names), motionview.joint_names, "rad")
+        full = inverse_dynamics(motionview, expected.time, own, gravity=dynamics["gravity"],
+                                derivatives=dynamics["derivatives"])
+        torques = TimeSeries(full.time, full.select(expected.names), expected.names, full.unit)
+    else:
+        torques = inverse_dynamics(planar_torque_model(default, motionview, inertia), expected.time, expected,
+                                   gravity=dynamics["gravity"], derivatives=dynamics["derivatives"])
+    seconds["inverse dynamics (RNEA, planar equations)"] = clock.perf_counter() - start
+    simulated = simulated or motionview
+    v0 = None
+    if settings["start"] == "expected":
+        v0 = TimeSeries(expected.time[:1], joint_derivatives(expected.time, expected.values, dynamics["derivatives"])[0][:1],
+                        expected.names, "rad/s").select(simulated.joint_names)[0]
+    elif settings["start"] != "rest":
+        raise InputError(f"unknown start '{settings['start']}': expected rest or expected", field="motionview.start")
+    start = clock.perf_counter()
+    simulation = simulate(simulated, torques.time, torques, np.zeros(simulated.nq), v0, gravity=dynamics["gravity"],
+                          integrator=settings["integrator"], interpolation=dynamics["interpolation"])
+    seconds["forward simulation (ABA, motionview)"] = clock.perf_counter() - start
+    obtained = TimeSeries(simulation.q.time, simulation.q.select(expected.names), expected.names, "rad")
+    return DynamicsRun(expected, torques, simulation, compare(expected, obtained), seconds)
+
+
+def table2_score(metrics, paper: dict) -> dict:
+    """Mean and max end-point difference [%] and the joints within 1 percentage point of Table 2."""
+    diffs = {m.joint: m.endpoint_difference_percent for m in metrics}
+    within = [j for j, d in diffs.items() if abs(d - paper[j][0]) <= 1.0]
+    return {"mean": float(np.mean(list(diffs.values()))), "max": float(max(diffs.values())),
+            "within": within, "not_within": [j for j in diffs if j not in within]}
+
+
+def motionview_readings(default: Hand, motionview: Hand, config: dict) -> list[dict]:
+    """Every reading of the recipe with both inertia choices: Table 2 scores."""
+    import copy
+
+    rows = []
+    for reading in config["kinematics"]["readings"]:
+        for inertia in INERTIA_CHOICES:
+            trial = copy.deepcopy(config)
+            trial["kinematics"]["reading"] = reading
+            run = run_on_motionview(default, motionview, trial, inertia)
+            rows.append({"reading": reading, "inertia": inertia, **table2_score(run.metrics, config["paper"]["table2"])})
+    return rows
+
+
+def second_tmc_locked(motionview: Hand) -> Hand:
+    """The motionview model with its unactuated thumb_tmc_2 locked at 0 (an ablation)."""
+    import pinocchio as pin
+    from dataclasses import replace
+
+    joint = motionview.model.getJointId(SECOND_TMC)
+    model = pin.buildReducedModel(motionview.model, [joint], np.zeros(motionview.nq))
+    k = motionview.joint_names.index(SECOND_TMC)
+    return replace(motionview, model=model, joint_names=tuple(model.names[1:]),
+                   postures={n: np.delete(q, k) for n, q in motionview.postures.items()}, _gravity_models={})
+
+
+def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False,
+                      config_path: str | Path | None = None) -> tuple[DynamicsRun, list[Path]]:
+    """``handdyn verify --model motionview``: the paper's process, both inertia choices, every
+    reading; files as ``handdyn verify`` writes them (for ``[motionview] inertia``), plus
+    ``table2.csv`` and ``readings.csv``."""
+    from handdyn.hand import load_hand
+
+    out = check_output_dir(out, overwrite)
+    config = load_config(config_path)
+    default = load_hand()
+    chosen = config["motionview"]["inertia"]
+    runs = {inertia: run_on_motionview(default, motionview, config, inertia) for inertia in INERTIA_CHOICES}
+    locked = {inertia: run_on_motionview(default, motionview, config, inertia, second_tmc_locked(motionview))
+              for inertia in INERTIA_CHOICES}
+    own = run_verification(default, config)  # the default model: ABA undoes RNEA
+    own_torques = run_on_motionview(default, motionview, config, "own")
+    readings = motionview_readings(default, motionview, config)
+    result = runs[chosen]
+    files = write_dynamics_files(result, out)
+    paper = config["paper"]["table2"]
+    by = {k: {m.joint: m for m in r.metrics} for k, r in runs.items()}
+    by_locked = {k: {m.joint: m for m in r.metrics} for k, r in locked.items()}
+    own_by = {m.joint: m for m in own.metrics}
+    own_torques_by = {m.joint: m for m in own_torques.metrics}
+
+    def diff(table, joint):
+        return table[joint].endpoint_difference_percent
+
+    def main_cause(joint):
+        """The step between two runs that moves this joint's end point most."""
+        steps = {
+            "MotionView's inertias (cylinders -> MV tensors)": abs(diff(by["cylinder"], joint) - diff(by["motionview"], joint)),
+            "the second TMC DOF (locked -> free)": abs(diff(by_locked["motionview"], joint) - diff(by["motionview"], joint)),
+            "planar equations vs the 3D model (its own torques -> planar ones)":
+                abs(diff(own_torques_by, joint) - diff(by["motionview"], joint)),
+            "the start at rest": diff(own_torques_by, joint),
+        }
+        return max(steps, key=steps.get)
+
+    import csv
+
+    from handdyn.files import atomic_output
+
+    with atomic_output(out / "table2.csv") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(["joint", "paper_percent", "motionview_inertia_percent", "cylinder_inertia_percent",
+                         "motionview_inertia_tmc2_locked_percent", "own_torques_percent", "default_model_percent",
+                         "paper_r", "motionview_r", "main_cause"])
+        for joint in default.joint_names:
+            writer.writerow([joint, paper[joint][0], f"{diff(by['motionview'], joint):.4f}",
+                             f"{diff(by['cylinder'], joint):.4f}", f"{diff(by_locked['motionview'], joint):.4f}",
+                             f"{diff(own_torques_by, joint):.4f}", f"{diff(own_by, joint):.2e}", paper[joint][1],
+                             f"{by['motionview'][joint].r:.4f}", main_cause(joint)])
+    with atomic_output(out / "readings.csv") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(["reading", "inertia", "mean_percent", "max_percent", "joints_within_1pp", "not_within"])
+        for row in readings:
+            writer.writerow([row["reading"], row["inertia"], f"{row['mean']:.3f}", f"{row['max']:.3f}",
+                             len(row["within"]), " ".join(row["not_within"])])
+    save_figure(
+        plot_expected_vs_obtained(result.expected, TimeSeries(result.simulation.q.time,
+                                  result.simulation.q.select(result.expected.names), result.expected.names, "rad"),
+                                  default.digits, "motionview model: expected (solid) vs simulated (dashed), cf. Fig. 12"),
+        out / "angles.png",
+    )
+    reading, about = reading_of(config["kinematics"])
+    score = {k: table2_score(r.metrics, paper) for k, r in runs.items()}
+    tmc2 = np.degrees(result.simulation.q.column(SECOND_TMC))
+    rows = []
+    for joint in default.joint_names:
+        rows.append([joint, f"{paper[joint][0]:g}", f"{diff(by['motionview'], joint):.2f}",
+                     f"{diff(by['cylinder'], joint):.2f}", f"{diff(by_locked['motionview'], joint):.2f}",
+                     f"{diff(own_torques_by, joint):.2f}", f"{diff(own_by, joint):.1e}", f"{paper[joint][1]:.4f}",
+                     f"{by['motionview'][joint].r:.4f}", main_cause(joint)])
+    write_report(out / "report.html", "handdyn verification on the motionview model (the paper's process)", [
+        ("Table 2 side by side", [
+            paragraph(f"End-point difference [%]. Paper: mean 1.90, max 7.21. motionview model, torques from the "
+                      f"planar equations with MotionView's inertias: mean {score['motionview']['mean']:.2f}, max "
+                      f"{score['motionview']['max']:.2f}, {len(score['motionview']['within'])} of 15 joints within 1 "
+                      f"percentage point of Table 2; with Table 1's cylinders (the paper's text): mean "
+                      f"{score['cylinder']['mean']:.2f}, max {score['cylinder']['max']:.2f}, "
+                      f"{len(score['cylinder']['within'])} within. metrics.csv holds the '{chosen}' run."),
+            table(["joint", "paper", "motionview, MV inertias", "motionview, cylinders",
+                   "motionview, MV inertias, thumb_tmc_2 locked", "motionview, its own torques",
+                   "default model (ABA undoes RNEA)", "paper r", "motionview r", "largest step"], rows),
+        ]),
+        ("Every reading of the recipe, both inertia choices", [
+            table(["reading", "inertia in the torque equations", "mean [%]", "max [%]", "joints within 1 pp",
+                   "not within 1 pp"],
+                  [[r["reading"], r["inertia"], f"{r['mean']:.2f}", f"{r['max']:.2f}", str(len(r["within"])),
+                    ", ".join(r["not_within"])] for r in readings]),
+        ]),
+        ("What causes the differences", [paragraph(
+            "The torques come from planar equations and drive a different model, so the motion they produce "
+            "differs from the one they were computed for. The columns isolate one cause at a time, and "
+            "'largest step' names, per joint, the change between two columns that moves its end point most. "
+            "(1) MotionView's inertias: its bodies' moments of inertia about the flexion axes are up to 25 % "
+            "larger than Table 1's cylinders (index DIP), so cylinder torques under-drive the finger joints "
+            "('cylinders' against 'MV inertias'). (2) The second TMC degree of freedom: unactuated, it swings "
+            f"to {tmc2[-1]:.2f} degrees by the end of the run; locking it changes mostly the thumb. (3) The "
+            "planar equations against the 3D model: the thumb MCP and IP turn about the TMC crosspin, 106.6 "
+            "degrees from the thumb's long axis (the planar equations assume perpendicular axes); the finger "
+            "axes are 0.02-0.32 degrees and the joint centres up to 0.08 mm from the planar ones, a torque "
+            "difference of a few tenths of a percent that the end point of a chain coming to rest integrates "
+            "twice ('its own torques' against 'MV inertias'). (4) The start: MotionView starts at rest, the "
+            "smoothed signal moves at 0.15 % of its peak velocity at t = 0: even the model's own torques end "
+            "a few tenths of a percent off ('its own torques'). (5) Where the run ends: MotionView ran to "
+            "10.375 s (end_time; 4300 outputs at print_interval 10.375/4299 s); with flat ends the motion is at "
+            "rest by 10.37 s, so the extra 5 ms change nothing, but in the literal and logistic readings the "
+            "motion still moves at the end and the end point measures lag.")]),
+        ("Run", [paragraph(f"Reading: {reading}, {about}. Start {config['motionview']['start']}, integrator "
+                           f"{config['motionview']['integrator']}, gravity "
+                           f"{'on' if config['dynamics']['gravity'] else 'off'} (off in the MotionView file)."),
+                 image("angles.png", "expected vs simulated, motionview model")]),
+    ])
+    return result, files + [out / n for n in ("table2.csv", "readings.csv", "angles.png", "report.html")]
+
+
 def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: str | Path | None = None,
            posture: str | None = None):
     """``handdyn verify``: check the output folder, run, write. Returns (result, files).
 
     ``posture``: the posture the motion goes to instead of the configured one (lateral_pinch).
     """
+    if is_motionview(hand):
+        if posture is not None:
+            raise InputError("--posture is not available with --model motionview (the paper's process runs the pinch)")
+        return verify_motionview(hand, out, overwrite, config_path)
     out = check_output_dir(out, overwrite)
     config = load_config(config_path)
     if posture is not None:

@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo verify urdf bench install clean
+.PHONY: test demo verify urdf motionview-urdf bench install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,12 @@ demo: $(STAMP)
 # Regenerate urdf/right_hand.urdf from the parameter table handdyn/data/right_hand.toml.
 urdf: $(STAMP)
 	$(BIN)/python -m handdyn.urdf_builder urdf/right_hand.urdf
+
+# Regenerate urdf/motionview_hand.urdf (and its table of numbers) from the authors' MotionView
+# file, read in place; it is not part of the project.
+MDL ?= ../shared/reference/motionview/Biomechanical_model_final_version_lateral_pinch.mdl
+motionview-urdf: $(STAMP)
+	$(BIN)/python -m handdyn.motionview $(MDL) urdf/motionview_hand.urdf
 
 clean:
 	rm -rf $(VENV) out test-artifacts

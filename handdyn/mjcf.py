@@ -59,7 +59,17 @@ def build_mjcf(hand: Hand, gravity: bool = False) -> str:
             if colour is not None:
                 geom.rgba = colour
             geom.contype, geom.conaffinity, geom.density = 0, 0, 0.0
-    model = spec.compile()  # raises if MuJoCo cannot build it
+    try:
+        model = spec.compile()
+    except ValueError:
+        # A massless link between two joints (the motionview model's universal-joint cross) is valid
+        # in URDF and Pinocchio but not in MuJoCo: bound it at a mass and inertia far below any
+        # segment's (which also gives the fixed massless links that mass; they do not move).
+        spec.compiler.boundmass, spec.compiler.boundinertia = 1e-9, 1e-15
+        try:
+            model = spec.compile()
+        except ValueError as error:
+            raise InputError(f"MuJoCo cannot build this model ({str(error).splitlines()[0]})") from None
     return _full_precision(spec.to_xml(), model)
 
 

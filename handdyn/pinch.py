@@ -37,7 +37,8 @@ class PinchContact:
 def lateral_pinch_contact(hand: Hand) -> PinchContact:
     """The documented contact points of the packaged hand (module docstring)."""
     if hand.parameters is None:
-        raise InputError("the pinch force is defined for the packaged hand's segments only")
+        raise InputError("the pinch force is defined on the default model's segments (Table 1), not on "
+                         "--model motionview or another URDF")
     thumb, index = hand.parameters.segments["thumb_distal"], hand.parameters.segments["index_middle"]
     return PinchContact(
         "thumb_distal", np.array([0.6 * thumb.length, thumb.radius, 0.0]),

@@ -51,3 +51,13 @@ def si(segment):
 
 def pinch_posture_rad():
     return [math.radians(v) for v in PINCH_THUMB_DEG + PINCH_FINGER_DEG * 4]
+
+#: Table 2 of the paper (model verification): end-point difference of the final position [%] and
+#: the correlation coefficient, per joint.
+TABLE2 = {
+    "thumb_tmc": (7.211, 1.000), "thumb_mcp": (3.503, 0.9997), "thumb_ip": (3.7976, 0.9976),
+    "index_mcp": (0.6137, 1.0000), "index_pip": (1.5724, 1.0000), "index_dip": (2.0581, 0.9999),
+    "middle_mcp": (0.1521, 1.0000), "middle_pip": (0.5421, 1.0000), "middle_dip": (2.3339, 0.9998),
+    "ring_mcp": (0.0727, 1.0000), "ring_pip": (1.3674, 1.0000), "ring_dip": (3.35, 0.9997),
+    "small_mcp": (0.1522, 1.0000), "small_pip": (0.3025, 1.0000), "small_dip": (1.6206, 0.9999),
+}

@@ -168,7 +168,7 @@ def test_verify_runs_for_other_grasps(tmp_path, posture):
         rows = list(csv.DictReader(handle))
     assert all(float(r["endpoint_difference_percent"]) <= 0.1 and float(r["r"]) >= 0.9999 for r in rows)
     final = np.array([float(r["expected_final_rad"]) for r in rows])
-    assert final == pytest.approx(0.834 * hand_posture(posture), rel=2e-3)
+    assert final == pytest.approx(hand_posture(posture), rel=1e-3)  # the default reading ends at the posture
 
 
 def hand_posture(name):

@@ -51,6 +51,9 @@ class IKResult:
     worst_error: np.ndarray
     iterations: np.ndarray
     scale: float = 1.0
+    calibration: object = None  # a handdyn.calibration.Calibration when the subject was calibrated
+    marker_errors: np.ndarray | None = None  # (N, markers) distance model - measured [m], NaN where unseen
+    marker_names: tuple = ()
 
 
 def _kabsch(model_points: np.ndarray, measured: np.ndarray) -> pin.SE3:
@@ -70,10 +73,13 @@ class MarkerIK:
         marker_set: A marker-set TOML (default: the packaged one).
     """
 
-    def __init__(self, hand: Hand, marker_set: str | Path | None = None):
+    def __init__(self, hand: Hand, marker_set=None, urdf_text: str | None = None):
         self.hand = hand
-        self.markers = load_marker_set(marker_set)
-        self.model = pin.buildModelFromUrdf(str(hand.urdf_path), pin.JointModelFreeFlyer())
+        self.markers = marker_set if isinstance(marker_set, dict) else load_marker_set(marker_set)
+        if urdf_text is not None:  # a subject's model (handdyn.calibration), built from its text
+            self.model = pin.buildModelFromXML(urdf_text, pin.JointModelFreeFlyer())
+        else:
+            self.model = pin.buildModelFromUrdf(str(hand.urdf_path), pin.JointModelFreeFlyer())
         self.frame_ids = add_marker_frames(self.model, self.markers)
         self.data = self.model.createData()
         self.names = list(self.markers)
@@ -144,8 +150,18 @@ class MarkerIK:
             r = residual.reshape(-1)
             hessian = jac.T @ jac
             gradient = jac.T @ r
+            # A joint at a limit that the descent pushes further out is held there (an active set):
+            # projecting its step by clipping would stall the iteration at the limit.
+            joint_q = q[7:][self.columns[6:] - 6]
+            held = np.zeros(cols.size, dtype=bool)
+            held[6:] = (((joint_q <= self.lower[self.columns[6:] - 6] + 1e-12) & (gradient[6:] > 0))
+                        | ((joint_q >= self.upper[self.columns[6:] - 6] - 1e-12) & (gradient[6:] < 0)))
+            free = ~held
             while True:
-                step = np.linalg.solve(hessian + damping * (np.diag(np.diag(hessian)) + 1e-12 * np.eye(cols.size)), -gradient)
+                step = np.zeros(cols.size)
+                reduced = hessian[np.ix_(free, free)]
+                step[free] = np.linalg.solve(reduced + damping * (np.diag(np.diag(reduced)) + 1e-12 * np.eye(int(free.sum()))),
+                                             -gradient[free])
                 dq = np.zeros(self.model.nv)
                 dq[cols] = step
                 candidate = pin.integrate(self.model, q, dq)
@@ -168,6 +184,7 @@ class MarkerIK:
         distances[~visible] = -1.0
         worst = int(np.argmax(distances))
         rms = float(np.sqrt(np.mean(distances[visible] ** 2)))
+        self.last_distances = np.where(visible, distances, np.nan)
         return q, rms, self.names[worst], float(distances[worst]), iterations
 
     def solve(self, markers: dict[str, np.ndarray], time: np.ndarray, scale: float = 1.0) -> IKResult:
@@ -185,15 +202,18 @@ class MarkerIK:
         configurations = np.empty((n, self.model.nq))
         rms, worst_error, iterations = np.empty(n), np.empty(n), np.empty(n, dtype=int)
         worst = []
+        per_marker = np.empty((n, len(self.names)))
         q = self.initial_pose(targets[0])
         for k in range(n):
             q, rms[k], name, worst_error[k], iterations[k] = self.solve_frame(targets[k], q)
             configurations[k] = q
+            per_marker[k] = self.last_distances
             worst.append(name)
         angles = TimeSeries(time, configurations[:, 7:], tuple(self.model.names[2:]), "rad")
         base = configurations[:, :7].copy()
         base[:, :3] *= scale
-        return IKResult(angles, base, scale * rms, worst, scale * worst_error, iterations, scale)
+        return IKResult(angles, base, scale * rms, worst, scale * worst_error, iterations, scale,
+                        marker_errors=scale * per_marker, marker_names=tuple(self.names))
 
 
 def smooth_markers(time: np.ndarray, markers: dict[str, np.ndarray], p: float) -> dict[str, np.ndarray]:
@@ -211,24 +231,87 @@ def smooth_markers(time: np.ndarray, markers: dict[str, np.ndarray], p: float) -
     return out
 
 
+RESIDUAL_LIMIT_M = 0.010     # a frame fits badly above 10 mm RMS ...
+RESIDUAL_FRACTION = 0.05     # ... and a fit fails when more than 5 % of its frames do
+
+
+def _frame_ranges(frames: np.ndarray, recording_frames: np.ndarray, limit: int = 3) -> str:
+    from handdyn.recordings import gap_runs
+
+    mask = np.zeros(recording_frames.size, dtype=bool)
+    mask[frames] = True
+    runs = gap_runs(mask)
+    text = ", ".join(f"{recording_frames[a]:g}" if b - a == 1 else f"{recording_frames[a]:g}-{recording_frames[b - 1]:g}"
+                     for a, b in runs[:limit])
+    return text + (f" and {len(runs) - limit} more" if len(runs) > limit else "")
+
+
+def check_fit(result: IKResult, recording_frames: np.ndarray, limit_m: float = RESIDUAL_LIMIT_M,
+              fraction: float = RESIDUAL_FRACTION, where: str | None = None) -> None:
+    """Raise InputError (one line: the frames and the worst marker) when the residual stays above
+    ``limit_m`` in more than ``fraction`` of the frames, or a frame hit the iteration cap."""
+    bad = np.flatnonzero(result.rms_error > limit_m)
+    capped = np.flatnonzero(result.iterations >= MAX_ITERATIONS)
+    if bad.size > fraction * result.rms_error.size or capped.size:
+        frames = bad if bad.size > fraction * result.rms_error.size else capped
+        k = int(frames[np.argmax(result.worst_error[frames])])
+        what = (f"RMS marker residual above {1e3 * limit_m:g} mm in {bad.size} of {result.rms_error.size} frames"
+                if frames is bad else f"the fit did not converge in {MAX_ITERATIONS} iterations in {capped.size} frames")
+        raise InputError(f"inverse kinematics does not fit: {what} (frames {_frame_ranges(frames, recording_frames)}); "
+                         f"worst marker {result.worst_marker[k]}, {1e3 * result.worst_error[k]:.1f} mm at frame "
+                         f"{recording_frames[k]:g} (--accept-residual to write it anyway)", path=where)
+
+
+def _found(hand, recording, mapping, marker_set):
+    from handdyn.markerset import find_markers
+
+    solver = MarkerIK(hand, marker_set)
+    return solver, find_markers(recording, mapping, names=tuple(solver.names))
+
+
 def ik_from_recording(
     hand: Hand, path: str | Path, mapping: dict[str, str] | None = None, marker_set: str | Path | None = None,
-    smoothing_p: float | None = 0.998, scale_to_subject: bool = True,
+    smoothing_p: float | None = 0.998, scale_to_subject: bool = True, calibration: str | Path | bool = False,
+    accept_residual: bool = True, residual_limit_m: float = RESIDUAL_LIMIT_M, residual_fraction: float = RESIDUAL_FRACTION,
 ) -> IKResult:
     """IK of a recording: the paper's markers found by label, smoothed (unless ``smoothing_p`` is
-    None), missing markers left out frame by frame. Time starts at 0 at the first frame.
+    None), missing markers left out frame by frame, on the recording's own time.
 
-    ``scale_to_subject``: fit the model scaled uniformly to the subject's size
-    (:meth:`MarkerIK.subject_scale`); without it, a hand of another size than the model is
-    fitted by bending the joints. Per-segment scaling is the subject-scaling step's job."""
-    from handdyn.markerset import find_markers
+    ``calibration``: fit the subject's own hand first (handdyn.calibration) on the take itself
+    (True) or on a separate static or range-of-motion trial (its path), from the raw markers,
+    and run the IK on that model; the result's ``calibration`` holds it. Without, the model is
+    scaled uniformly to the subject (``scale_to_subject``; :meth:`MarkerIK.subject_scale`), or not
+    at all. Unless ``accept_residual``, a calibration or fit whose residual stays above
+    ``residual_limit_m`` (in more than ``residual_fraction`` of the frames) raises InputError.
+    """
+    from dataclasses import replace
+
     from handdyn.recordings import read_recording
 
     recording = read_recording(path)
-    solver = MarkerIK(hand, marker_set)
-    markers = find_markers(recording, mapping, names=tuple(solver.names))
-    time = recording.time - recording.time[0]
-    if smoothing_p is not None:
-        markers = smooth_markers(time, markers, smoothing_p)
-    scale = solver.subject_scale(markers) if scale_to_subject else 1.0
-    return solver.solve(markers, time, scale)
+    solver, raw = _found(hand, recording, mapping, marker_set)
+    time = recording.time
+    markers = smooth_markers(time, raw, smoothing_p) if smoothing_p is not None else raw
+    if not calibration:
+        scale = solver.subject_scale(markers) if scale_to_subject else 1.0
+        result = solver.solve(markers, time, scale)
+        if not accept_residual:
+            check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(path))
+        return result
+    from handdyn.calibration import calibrate
+
+    if calibration is True:
+        trial, trial_markers = recording, raw
+    else:
+        trial = read_recording(calibration)
+        _, trial_markers = _found(hand, trial, mapping, marker_set)
+    subject = calibrate(hand, solver.markers, trial_markers, frame_rate=trial.frame_rate)
+    if subject.rms_m > residual_limit_m and not accept_residual:
+        raise InputError(f"the calibration does not fit: RMS marker residual {1e3 * subject.rms_m:.1f} mm over "
+                         f"{subject.frames.size} frames, worst marker {subject.worst} ({1e3 * subject.worst_rms_m:.1f} mm); "
+                         "are these the hand's markers? (--accept-residual to go on)", path=str(trial.path))
+    fitted = MarkerIK(hand, subject.markers, urdf_text=subject.urdf())
+    result = replace(fitted.solve(markers, time), calibration=subject)
+    if not accept_residual:
+        check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(path))
+    return result

@@ -84,3 +84,13 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 110) -> None:
     """Save a PNG atomically."""
     with atomic_output(path, "wb") as handle:
         fig.savefig(handle, format="png", dpi=dpi)
+
+
+def plot_marker_residuals(time, errors, names, title) -> Figure:
+    """Each marker's distance to its model marker over time [mm] (after inverse kinematics)."""
+    fig = Figure(figsize=(9, 4), layout="constrained")
+    axes = fig.add_subplot()
+    for k, name in enumerate(names):
+        axes.plot(time, 1e3 * errors[:, k], lw=1, label=name)
+    _decorate(axes, title, "time [s]", "residual [mm]", 7, ncol=4)
+    return fig

@@ -314,30 +314,56 @@ def cmd_inspect(args) -> int:
 
 
 def cmd_ik(args) -> int:
-    from handdyn.files import atomic_output, check_writable
+    from handdyn.files import atomic_output, atomic_write_text, check_writable
     from handdyn.ik import ik_from_recording
     from handdyn.markerset import resolve_mapping
     from pipelines.validation import load_config
 
+    if args.residual_mm is not None and not args.residual_mm > 0:
+        raise InputError(f"--residual-mm {args.residual_mm}: expected a positive distance in mm")
     out = check_writable(args.out, args.force)
     errors_out = check_writable(args.errors, args.force) if args.errors else None
+    subject_out = None
+    if not args.no_calibration:
+        subject_out = [check_writable(out.with_suffix(".subject.urdf"), args.force),
+                       check_writable(out.with_suffix(".markers.toml"), args.force)]
     hand = _load_hand(args)
     mapping = resolve_mapping(args.markers, Path(args.recording).parent)
     p = None if args.no_smoothing else float(load_config(args.config)["processing"]["smoothing_p"])
-    result = ik_from_recording(hand, args.recording, mapping, args.marker_set, p)
+    result = ik_from_recording(
+        hand, args.recording, mapping, args.marker_set, p,
+        calibration=False if args.no_calibration else (args.calibration or True),
+        accept_residual=args.accept_residual,
+        residual_limit_m=1e-3 * (args.residual_mm if args.residual_mm is not None else 10.0),
+    )
     result.angles.write_csv(out)
     if errors_out is not None:
         import csv
 
         with atomic_output(errors_out) as handle:
             writer = csv.writer(handle, lineterminator="\n")
-            writer.writerow(("time", "rms_error_m", "worst_marker", "worst_error_m", "iterations"))
-            for row in zip(result.angles.time, result.rms_error, result.worst_marker, result.worst_error, result.iterations):
-                writer.writerow([f"{row[0]:.6f}", f"{row[1]:.6g}", row[2], f"{row[3]:.6g}", int(row[4])])
+            writer.writerow(("time", "rms_error_m", "worst_marker", "worst_error_m", "iterations")
+                            + tuple(f"{n}_error_m" for n in result.marker_names))
+            for k, row in enumerate(zip(result.angles.time, result.rms_error, result.worst_marker, result.worst_error,
+                                        result.iterations)):
+                writer.writerow([f"{row[0]:.6f}", f"{row[1]:.6g}", row[2], f"{row[3]:.6g}", int(row[4])]
+                                + ["" if not np.isfinite(e) else f"{e:.6g}" for e in result.marker_errors[k]])
+        from handdyn.plots import plot_marker_residuals, save_figure
+
+        save_figure(plot_marker_residuals(result.angles.time, result.marker_errors, result.marker_names,
+                                          f"{Path(args.recording).name}: marker residuals after inverse kinematics"),
+                    errors_out.with_suffix(".png"))
     k = int(np.argmax(result.worst_error))
     print(f"wrote {out}: {len(result.angles)} frames; RMS marker error median {1e3 * np.median(result.rms_error):.2f} mm, "
           f"max {1e3 * result.rms_error.max():.2f} mm; worst marker {result.worst_marker[k]} "
           f"{1e3 * result.worst_error[k]:.2f} mm at t = {result.angles.time[k]:.3f} s")
+    if result.calibration is not None:
+        cal = result.calibration
+        atomic_write_text(subject_out[0], cal.urdf())
+        atomic_write_text(subject_out[1], cal.marker_set())
+        sizes = ", ".join(f"{name} {1e3 * length:.1f} mm" for name, length in cal.lengths.items())
+        print(f"calibrated on {cal.frames.size} frames ({'the take' if not args.calibration else args.calibration}): "
+              f"RMS {1e3 * cal.rms_m:.2f} mm; {sizes}; wrote {subject_out[0]} and {subject_out[1]}")
     return 0
 
 
@@ -531,11 +557,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("ik", help="marker-based inverse kinematics of a recording (all markers at once)")
     p.add_argument("recording", metavar="RECORDING")
     p.add_argument("--out", required=True, metavar="ANGLES.csv", help="joint angles [rad]")
-    p.add_argument("--errors", metavar="ERRORS.csv", help="per-frame RMS marker error and worst marker")
+    p.add_argument("--errors", metavar="ERRORS.csv",
+                   help="per-frame RMS, worst and per-marker residuals (and a plot, ERRORS.png)")
     p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
     p.add_argument("--marker-set", help="where the markers sit on the model (default: handdyn/data/markers.toml)")
     p.add_argument("--config", help="validation parameters TOML (its smoothing_p smooths the markers)")
     p.add_argument("--no-smoothing", action="store_true", help="fit the raw markers, frame by frame")
+    p.add_argument("--calibration", metavar="TRIAL",
+                   help="calibrate the subject's hand on this static or range-of-motion trial (default: on the take)")
+    p.add_argument("--no-calibration", action="store_true",
+                   help="no subject calibration: the generic model scaled uniformly to the subject")
+    p.add_argument("--accept-residual", action="store_true",
+                   help="write the result even where the markers do not fit (residual above --residual-mm)")
+    p.add_argument("--residual-mm", type=float, help="a frame fits badly above this RMS marker residual (default 10)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_ik)
 

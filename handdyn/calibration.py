@@ -1,0 +1,313 @@
+"""Subject calibration: a model of the subject's own hand fitted to a recording's markers.
+
+One uniform scale cannot fit a hand whose fingers and palm differ in proportion, nor markers that
+sit on the skin millimetres from the joint centres. As OpenSim's Scale tool and AddBiomechanics
+do, the calibration fits, jointly with the palm pose and joint angles of a set of frames:
+
+- the length of each observed segment (index proximal, middle, distal; thumb metacarpal,
+  proximal, distal), as a log-ratio to the generic model's (uniformly scaled to the subject);
+- the palm's joint centres of the index MCP and the thumb TMC (a shift in the palm frame);
+- every marker's offset on its segment (palm markers: their position in the palm frame);
+
+regularised toward the generic model (standard deviations ``length_sd``, ``centre_sd_m``,
+``offset_sd_m``), by ``scipy.optimize.least_squares`` (trust region) with the problem's sparse
+Jacobian (each frame's pose and angles touch only that frame's residuals). The kinematics are
+the default model's (each digit a planar chain about one axis, handdyn.urdf_builder), in numpy
+over all frames at once. The result writes the subject's URDF through the same generator
+(:func:`Calibration.urdf`) and marker set (:func:`Calibration.marker_set`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
+from scipy.spatial.transform import Rotation
+
+from handdyn.errors import InputError
+from handdyn.model_markers import ModelMarker
+
+DIGIT_CHAINS = {
+    "index": ("index_mcp", ("index_proximal", "index_middle", "index_distal")),
+    "thumb": ("thumb_tmc", ("thumb_metacarpal", "thumb_proximal", "thumb_distal")),
+}
+JOINTS = {"index": ("index_mcp", "index_pip", "index_dip"), "thumb": ("thumb_tmc", "thumb_mcp", "thumb_ip")}
+DEFAULT_FRAMES = 40
+NOISE_M = 1e-3  # residuals are in units of 1 mm
+
+
+@dataclass(frozen=True)
+class Priors:
+    """How far the subject may differ from the (uniformly scaled) generic model, 1 SD.
+
+    ``rest_sd_rad``: the joint angles of the calibration's first ``rest_frames`` frames (taken
+    from the first ``rest_seconds`` of the trial) are held near the model's initial pose with
+    this SD. Markers on the last segment of a chain (IDIP and IE, TIP and TE) cannot tell a
+    distal angle from a turn of the markers about its joint, so without a known pose the skin
+    height of those markers would bias the DIP and IP angles by several degrees; the paper's
+    protocol starts each take with the hand at rest, flat on its support. ``None``: no rest prior
+    (a take that does not start flat; joint-centre data, whose offsets are known).
+    """
+
+    length_sd: float = 0.2      # log-ratio: +-20 % per segment
+    centre_sd_m: float = 0.01   # joint centres of the palm
+    offset_sd_m: float = 0.01   # markers on their segments
+    rest_sd_rad: float | None = float(np.radians(3.0))
+    digit_rotation_sd_rad: float | None = None
+    rest_frames: int = 5
+    rest_seconds: float = 0.5
+
+
+@dataclass
+class Geometry:
+    """The generic model's digit frames at q = 0 in the palm frame (x along the digit, z the axis)."""
+
+    centres: dict[str, np.ndarray]
+    rotations: dict[str, np.ndarray]
+    lengths: dict[str, float]
+
+    @classmethod
+    def of(cls, hand) -> "Geometry":
+        import pinocchio as pin
+
+        data = hand.model.createData()
+        pin.forwardKinematics(hand.model, data, np.zeros(hand.nq))
+        centres, rotations = {}, {}
+        for digit, (joint, _) in DIGIT_CHAINS.items():
+            placement = data.oMi[hand.model.getJointId(joint)]
+            centres[digit], rotations[digit] = placement.translation.copy(), placement.rotation.copy()
+        lengths = {s: hand.parameters.segments[s].length for _, chain in DIGIT_CHAINS.values() for s in chain}
+        return cls(centres, rotations, lengths)
+
+
+def _chain_points(geometry: Geometry, digit: str, centre: np.ndarray, lengths, q: np.ndarray,
+                  offsets: list[tuple[int, np.ndarray]], turn: np.ndarray | None = None) -> list[np.ndarray]:
+    """Palm-frame positions (K, 3) of markers on one digit: (link index 0..2, offset) each;
+    ``turn``: a rotation of the digit's frame (its direction and axis) in the palm frame."""
+    rotation = geometry.rotations[digit] if turn is None else turn @ geometry.rotations[digit]
+    theta = np.cumsum(q, axis=1)                       # (K, 3) absolute angles of the links
+    c, s = np.cos(theta), np.sin(theta)
+    steps = np.stack([c * lengths, s * lengths], axis=2)  # (K, 3, 2) link vectors in the digit plane
+    origins = np.concatenate([np.zeros((q.shape[0], 1, 2)), np.cumsum(steps, axis=1)[:, :2]], axis=1)
+    out = []
+    for link, offset in offsets:
+        x = origins[:, link, 0] + c[:, link] * offset[0] - s[:, link] * offset[1]
+        y = origins[:, link, 1] + s[:, link] * offset[0] + c[:, link] * offset[1]
+        local = np.column_stack([x, y, np.full_like(x, offset[2])])
+        out.append(centre + local @ rotation.T)
+    return out
+
+
+@dataclass
+class Calibration:
+    """A subject's hand: segment lengths, palm joint centres and marker offsets.
+
+    Attributes:
+        scale: The uniform scale of the generic model the fit started from (and is regularised to).
+        lengths: The six observed segments' lengths [m].
+        centre_shift: ``index`` and ``thumb``: their first joint's centre minus the scaled generic
+            one, in the palm frame [m].
+        markers: The subject's marker set (offsets [m] on their links).
+        rms_m: RMS marker residual over the calibration frames [m]; worst: the worst marker's name.
+        frames: The frames (indices) the calibration used.
+    """
+
+    scale: float
+    lengths: dict[str, float]
+    centre_shift: dict[str, np.ndarray]
+    markers: dict[str, ModelMarker]
+    rms_m: float
+    worst: str
+    worst_rms_m: float
+    frames: np.ndarray
+    evaluations: int
+    per_marker_rms_m: dict[str, float] = field(default_factory=dict)
+
+    def ratios(self, generic: dict[str, float]) -> dict[str, float]:
+        return {name: self.lengths[name] / generic[name] for name in self.lengths}
+
+    def parameters(self):
+        """The subject's parameter table (handdyn.parameters), for handdyn.urdf_builder."""
+        from handdyn.parameters import FINGERS, load_parameters
+
+        params = load_parameters()
+        ratios = {name: length / params.segments[name].length for name, length in self.lengths.items()}
+        for finger in FINGERS[1:]:  # the unobserved fingers take the index's proportions
+            for level in ("proximal", "middle", "distal"):
+                ratios[f"{finger}_{level}"] = ratios[f"index_{level}"] * 1.0
+        segments = {}
+        for name, seg in params.segments.items():
+            r = ratios.get(name, self.scale)
+            segments[name] = replace(seg, length=seg.length * r, com=seg.com * r, diameter=seg.diameter * r,
+                                     mass=seg.mass * r**3)
+        points = params.motionview_points
+        wrist = 0.5 * (points["wrist_radial"] + points["wrist_ulnar"])
+        moved = {k: (v if k == "finger_axis_reference" else wrist + self.scale * (v - wrist)) for k, v in points.items()}
+        to_mv = params.frame_axes.T * 1e3  # palm-frame metres -> MotionView millimetres
+        for digit, (first, last) in {"index": ("index_mcp", "index_dip"), "thumb": ("thumb_tmc", "thumb_ip")}.items():
+            for key in (first, last):  # moving both keeps the digit's direction
+                moved[key] = moved[key] + to_mv @ self.centre_shift[digit]
+        return replace(params, segments=segments, motionview_points=moved, source="calibrated")
+
+    def urdf(self) -> str:
+        from handdyn.urdf_builder import build_urdf
+
+        return build_urdf(self.parameters())
+
+    def marker_set(self) -> str:
+        """The subject's marker set as a marker-set TOML (handdyn/data/markers.toml's format)."""
+        lines = ["# A subject's marker set, fitted by handdyn.calibration (offsets in m in the link frame).", "",
+                 "[markers]"]
+        for name, m in self.markers.items():
+            lines.append(f'{name} = {{ link = "{m.link}", offset = [{", ".join(repr(float(v)) for v in m.offset)}], '
+                         f"weight = {m.weight!r} }}")
+        return "\n".join(lines) + "\n"
+
+
+def choose_frames(visible: np.ndarray, count: int) -> np.ndarray:
+    """Up to ``count`` frames spread over the take, preferring those with every marker visible."""
+    seen = visible.sum(axis=1)
+    good = np.flatnonzero(seen == seen.max())
+    if good.size < count:
+        good = np.flatnonzero(seen >= max(3, seen.max() - 2))
+    picks = np.unique(np.round(np.linspace(0, good.size - 1, min(count, good.size))).astype(int))
+    return good[picks]
+
+
+def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.ndarray], *, frames: int = DEFAULT_FRAMES,
+              priors: Priors = Priors(), start=None, max_evaluations: int = 50, frame_rate: float = 120.0) -> Calibration:
+    """Fit the subject's hand (module docstring) to marker trajectories (name -> (N, 3) [m]).
+
+    ``start``: an IKResult of the generic model on the same markers (poses and angles to start
+    from, and its uniform scale); computed when None.
+    """
+    from handdyn.ik import MarkerIK
+
+    names = [n for n in marker_set if n in markers]
+    if len(names) < 4:
+        raise InputError(f"calibration needs at least 4 of the markers {', '.join(marker_set)}")
+    targets_all = np.stack([markers[n] for n in names], axis=1)
+    visible_all = np.all(np.isfinite(targets_all), axis=2)
+    picked = choose_frames(visible_all, frames)
+    rest = 0
+    if priors.rest_sd_rad is not None:
+        window = max(priors.rest_frames, int(priors.rest_seconds * frame_rate))
+        early = choose_frames(visible_all[:window], priors.rest_frames)
+        rest = early.size
+        picked = np.concatenate([early, picked[~np.isin(picked, early)]])
+    if start is None:
+        solver = MarkerIK(hand, marker_set)
+        scale = solver.subject_scale(markers)
+        start = solver.solve({n: markers[n][picked] for n in solver.names if n in markers}, np.arange(picked.size) * 1.0, scale)
+        start_q, start_base = start.angles, start.base
+    else:
+        scale = start.scale
+        start_q = type(start.angles)(start.angles.time[picked], start.angles.values[picked], start.angles.names, "rad")
+        start_base = start.base[picked]
+    geometry = Geometry.of(hand)
+    targets = targets_all[picked]
+    visible = visible_all[picked]
+    k_frames, m = targets.shape[0], len(names)
+    segments = [s for _, chain in DIGIT_CHAINS.values() for s in chain]
+    digit_of = {}
+    for name in names:
+        link = marker_set[name].link
+        for digit, (_, chain) in DIGIT_CHAINS.items():
+            if link in chain:
+                digit_of[name] = (digit, chain.index(link))
+    nominal = {}
+    for name in names:
+        offset = marker_set[name].offset * scale
+        nominal[name] = offset
+    # Parameters: global [6 log-ratios, 2 x 3 centre shifts, m x 3 offset shifts], then per frame
+    # [3 rotation vector, 3 translation, 3 + 3 joint angles].
+    n_rot = 6 if priors.digit_rotation_sd_rad is not None else 0
+    n_global = 6 + 6 + n_rot + 3 * m
+    per_frame = 12
+    x0 = np.zeros(n_global + per_frame * k_frames)
+    q_names = [j for d in ("index", "thumb") for j in JOINTS[d]]
+    q0 = np.column_stack([start_q.column(j) for j in q_names])
+    for k in range(k_frames):
+        base = start_base[k]
+        block = n_global + per_frame * k
+        x0[block:block + 3] = Rotation.from_quat(base[3:7]).as_rotvec()
+        x0[block + 3:block + 6] = base[:3]
+        x0[block + 6:block + 12] = q0[k]
+    limits = {name: bounds for name, bounds in zip(hand.joint_names, zip(*hand.limits))}
+    generic_lengths = np.array([geometry.lengths[s] * scale for s in segments])
+    centres0 = {d: geometry.centres[d] * scale for d in DIGIT_CHAINS}
+    target_rows = targets.reshape(k_frames, -1)
+
+    def unpack(x):
+        lengths = generic_lengths * np.exp(x[:6])
+        shifts = {"index": x[6:9], "thumb": x[9:12]}
+        offsets = {n: nominal[n] + x[12 + n_rot + 3 * i: 15 + n_rot + 3 * i] for i, n in enumerate(names)}
+        frames_x = x[n_global:].reshape(k_frames, per_frame)
+        return lengths, shifts, offsets, frames_x
+
+    def model_points(x):
+        lengths, shifts, offsets, fx = unpack(x)
+        points = np.empty((k_frames, m, 3))
+        for digit, k0 in (("index", 0), ("thumb", 3)):
+            members = [(i, n) for i, n in enumerate(names) if digit_of.get(n, ("", 0))[0] == digit]
+            if not members:
+                continue
+            q = fx[:, 6 + k0: 9 + k0]
+            turn = Rotation.from_rotvec(x[12 + k0: 15 + k0]).as_matrix() if n_rot else np.eye(3)
+            chain = _chain_points(geometry, digit, centres0[digit] + shifts[digit], lengths[k0:k0 + 3], q,
+                                  [(digit_of[n][1], offsets[n]) for _, n in members], turn)
+            for (i, _), p in zip(members, chain):
+                points[:, i] = p
+        for i, n in enumerate(names):
+            if n not in digit_of:
+                points[:, i] = offsets[n]
+        rotations = Rotation.from_rotvec(fx[:, :3]).as_matrix()
+        return np.einsum("kij,kmj->kmi", rotations, points) + fx[:, None, 3:6]
+
+    weights = np.repeat(visible.reshape(k_frames, m, 1), 3, axis=2).reshape(k_frames, -1).astype(float)
+    clean_targets = np.where(weights > 0, target_rows, 0.0)
+
+    def residuals(x):
+        world = model_points(x).reshape(k_frames, -1)
+        data = ((world - clean_targets) * weights / NOISE_M).ravel()
+        prior = [x[:6] / priors.length_sd, x[6:12] / priors.centre_sd_m, x[12:12 + n_rot] / (priors.digit_rotation_sd_rad or 1.0),
+                 x[12 + n_rot:n_global] / priors.offset_sd_m]
+        if rest:
+            angles = x[n_global:].reshape(k_frames, per_frame)[:rest, 6:]
+            prior.append(angles.ravel() / priors.rest_sd_rad)
+        return np.concatenate([data] + prior)
+
+    rows = k_frames * 3 * m + n_global + 6 * rest
+    sparsity = lil_matrix((rows, x0.size), dtype=int)
+    for k in range(k_frames):
+        r = slice(3 * m * k, 3 * m * (k + 1))
+        sparsity[r, :n_global] = 1
+        sparsity[r, n_global + per_frame * k: n_global + per_frame * (k + 1)] = 1
+    for i in range(n_global):
+        sparsity[k_frames * 3 * m + i, i] = 1
+    for k in range(rest):
+        for j in range(6):
+            sparsity[k_frames * 3 * m + n_global + 6 * k + j, n_global + per_frame * k + 6 + j] = 1
+    lower = np.full(x0.size, -np.inf)
+    upper = np.full(x0.size, np.inf)
+    for k in range(k_frames):
+        for j, name in enumerate(q_names):
+            lower[n_global + per_frame * k + 6 + j], upper[n_global + per_frame * k + 6 + j] = limits[name]
+    x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
+    # Converged for practical purposes well before the default tolerances (cost changes < 1e-6).
+    fit = least_squares(residuals, x0, jac_sparsity=sparsity.tocsr(), bounds=(lower, upper), method="trf",
+                        x_scale="jac", max_nfev=max_evaluations, ftol=1e-6)
+    lengths, shifts, offsets, _ = unpack(fit.x)
+    error = np.linalg.norm(model_points(fit.x) - targets, axis=2)
+    error[~visible] = np.nan
+    per_marker = {n: float(np.sqrt(np.nanmean(error[:, i] ** 2))) for i, n in enumerate(names)}
+    worst = max(per_marker, key=per_marker.get)
+    fitted = {n: ModelMarker(n, marker_set[n].link, offsets[n] if n in offsets else marker_set[n].offset, marker_set[n].weight)
+              for n in marker_set}
+    return Calibration(
+        scale=scale, lengths=dict(zip(segments, lengths)), centre_shift=shifts, markers=fitted,
+        rms_m=float(np.sqrt(np.nanmean(error**2))), worst=worst, worst_rms_m=per_marker[worst],
+        frames=picked, evaluations=int(fit.nfev), per_marker_rms_m=per_marker,
+    )

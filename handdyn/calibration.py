@@ -55,7 +55,6 @@ class Priors:
     centre_sd_m: float = 0.01   # joint centres of the palm
     offset_sd_m: float = 0.01   # markers on their segments
     rest_sd_rad: float | None = float(np.radians(3.0))
-    digit_rotation_sd_rad: float | None = None
     rest_frames: int = 5
     rest_seconds: float = 0.5
 
@@ -83,10 +82,9 @@ class Geometry:
 
 
 def _chain_points(geometry: Geometry, digit: str, centre: np.ndarray, lengths, q: np.ndarray,
-                  offsets: list[tuple[int, np.ndarray]], turn: np.ndarray | None = None) -> list[np.ndarray]:
-    """Palm-frame positions (K, 3) of markers on one digit: (link index 0..2, offset) each;
-    ``turn``: a rotation of the digit's frame (its direction and axis) in the palm frame."""
-    rotation = geometry.rotations[digit] if turn is None else turn @ geometry.rotations[digit]
+                  offsets: list[tuple[int, np.ndarray]]) -> list[np.ndarray]:
+    """Palm-frame positions (K, 3) of markers on one digit: (link index 0..2, offset) each."""
+    rotation = geometry.rotations[digit]
     theta = np.cumsum(q, axis=1)                       # (K, 3) absolute angles of the links
     c, s = np.cos(theta), np.sin(theta)
     steps = np.stack([c * lengths, s * lengths], axis=2)  # (K, 3, 2) link vectors in the digit plane
@@ -223,8 +221,7 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
         nominal[name] = offset
     # Parameters: global [6 log-ratios, 2 x 3 centre shifts, m x 3 offset shifts], then per frame
     # [3 rotation vector, 3 translation, 3 + 3 joint angles].
-    n_rot = 6 if priors.digit_rotation_sd_rad is not None else 0
-    n_global = 6 + 6 + n_rot + 3 * m
+    n_global = 6 + 6 + 3 * m
     per_frame = 12
     x0 = np.zeros(n_global + per_frame * k_frames)
     q_names = [j for d in ("index", "thumb") for j in JOINTS[d]]
@@ -243,7 +240,7 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
     def unpack(x):
         lengths = generic_lengths * np.exp(x[:6])
         shifts = {"index": x[6:9], "thumb": x[9:12]}
-        offsets = {n: nominal[n] + x[12 + n_rot + 3 * i: 15 + n_rot + 3 * i] for i, n in enumerate(names)}
+        offsets = {n: nominal[n] + x[12 + 3 * i: 15 + 3 * i] for i, n in enumerate(names)}
         frames_x = x[n_global:].reshape(k_frames, per_frame)
         return lengths, shifts, offsets, frames_x
 
@@ -255,9 +252,8 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
             if not members:
                 continue
             q = fx[:, 6 + k0: 9 + k0]
-            turn = Rotation.from_rotvec(x[12 + k0: 15 + k0]).as_matrix() if n_rot else np.eye(3)
             chain = _chain_points(geometry, digit, centres0[digit] + shifts[digit], lengths[k0:k0 + 3], q,
-                                  [(digit_of[n][1], offsets[n]) for _, n in members], turn)
+                                  [(digit_of[n][1], offsets[n]) for _, n in members])
             for (i, _), p in zip(members, chain):
                 points[:, i] = p
         for i, n in enumerate(names):
@@ -266,14 +262,38 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
         rotations = Rotation.from_rotvec(fx[:, :3]).as_matrix()
         return np.einsum("kij,kmj->kmi", rotations, points) + fx[:, None, 3:6]
 
+    # Segments delimited by two markers at their joint centres (offset 0 on consecutive links, or
+    # the tip marker at the end of the last one): start from, and regularise toward, the median
+    # distance the recording measures, as OpenSim's Scale tool does with marker pairs.
+    measured_log_ratio = np.zeros(6)
+    at_joint = {}
+    for name in names:
+        if name in digit_of and np.allclose(marker_set[name].offset[1:], 0.0):
+            digit, link = digit_of[name]
+            generic_tip = geometry.lengths[DIGIT_CHAINS[digit][1][link]]
+            if np.isclose(marker_set[name].offset[0], 0.0):
+                at_joint[(digit, link)] = name
+            elif np.isclose(marker_set[name].offset[0], generic_tip):
+                at_joint[(digit, link + 1)] = name
+    for k, segment in enumerate(segments):
+        digit = "index" if k < 3 else "thumb"
+        link = k % 3
+        a, b = at_joint.get((digit, link)), at_joint.get((digit, link + 1))
+        if a and b:
+            distance = np.linalg.norm(markers[a] - markers[b], axis=1)
+            distance = distance[np.isfinite(distance)]
+            if distance.size:
+                measured_log_ratio[k] = np.log(np.median(distance) / generic_lengths[k])
+    x0[:6] = measured_log_ratio
+
     weights = np.repeat(visible.reshape(k_frames, m, 1), 3, axis=2).reshape(k_frames, -1).astype(float)
     clean_targets = np.where(weights > 0, target_rows, 0.0)
 
     def residuals(x):
         world = model_points(x).reshape(k_frames, -1)
         data = ((world - clean_targets) * weights / NOISE_M).ravel()
-        prior = [x[:6] / priors.length_sd, x[6:12] / priors.centre_sd_m, x[12:12 + n_rot] / (priors.digit_rotation_sd_rad or 1.0),
-                 x[12 + n_rot:n_global] / priors.offset_sd_m]
+        prior = [(x[:6] - measured_log_ratio) / priors.length_sd, x[6:12] / priors.centre_sd_m,
+                 x[12:n_global] / priors.offset_sd_m]
         if rest:
             angles = x[n_global:].reshape(k_frames, per_frame)[:rest, 6:]
             prior.append(angles.ravel() / priors.rest_sd_rad)

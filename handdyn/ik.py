@@ -262,17 +262,33 @@ def check_fit(result: IKResult, recording_frames: np.ndarray, limit_m: float = R
                          f"{recording_frames[k]:g} (--accept-residual to write it anyway)", path=where)
 
 
-def _found(hand, recording, mapping, marker_set):
+def _found(hand, recording, mapping, marker_set, protocol=None, side="auto"):
+    """The solver and the recording's markers: the paper's by label, or a protocol's (its labels,
+    ``{Side}`` expanded; a left hand mirrored onto the right-hand model)."""
     from handdyn.markerset import find_markers
 
     solver = MarkerIK(hand, marker_set)
-    return solver, find_markers(recording, mapping, names=tuple(solver.names))
+    if protocol is None:
+        return solver, find_markers(recording, mapping, names=tuple(solver.names))
+    from handdyn.protocols import find_protocol_markers, load_protocol, missing_message
+    from handdyn.side import mirror
+
+    chosen = load_protocol(protocol)
+    found = find_protocol_markers(recording, chosen, mapping, side)
+    lacking = [n for n in solver.names if n not in found.positions]
+    if lacking:
+        raise InputError(missing_message(chosen, found) or f"the marker set needs {', '.join(lacking)}",
+                         path=str(recording.path))
+    markers = {n: found.positions[n] for n in solver.names}
+    hand_side = side if side in ("left", "right") else found.side_from_labels
+    return solver, (mirror(markers) if hand_side == "left" else markers)
 
 
 def ik_from_recording(
     hand: Hand, path: str | Path, mapping: dict[str, str] | None = None, marker_set: str | Path | None = None,
     smoothing_p: float | None = 0.998, scale_to_subject: bool = True, calibration: str | Path | bool = False,
     accept_residual: bool = True, residual_limit_m: float = RESIDUAL_LIMIT_M, residual_fraction: float = RESIDUAL_FRACTION,
+    protocol: str | None = None, side: str = "auto",
 ) -> IKResult:
     """IK of a recording: the paper's markers found by label, smoothed (unless ``smoothing_p`` is
     None), missing markers left out frame by frame, on the recording's own time.
@@ -283,13 +299,19 @@ def ik_from_recording(
     scaled uniformly to the subject (``scale_to_subject``; :meth:`MarkerIK.subject_scale`), or not
     at all. Unless ``accept_residual``, a calibration or fit whose residual stays above
     ``residual_limit_m`` (in more than ``residual_fraction`` of the frames) raises InputError.
+    ``protocol``: find the markers by a protocol's labels (handdyn.protocols; its packaged marker
+    set on the model unless ``marker_set`` is given), ``side`` the hand to take.
     """
     from dataclasses import replace
 
     from handdyn.recordings import read_recording
 
+    from handdyn.model_markers import calibration_priors, packaged_marker_set
+
     recording = read_recording(path)
-    solver, raw = _found(hand, recording, mapping, marker_set)
+    if protocol not in (None, "paper") and marker_set is None:
+        marker_set = packaged_marker_set(protocol)
+    solver, raw = _found(hand, recording, mapping, marker_set, protocol if protocol != "paper" else None, side)
     time = recording.time
     markers = smooth_markers(time, raw, smoothing_p) if smoothing_p is not None else raw
     if not calibration:
@@ -304,8 +326,9 @@ def ik_from_recording(
         trial, trial_markers = recording, raw
     else:
         trial = read_recording(calibration)
-        _, trial_markers = _found(hand, trial, mapping, marker_set)
-    subject = calibrate(hand, solver.markers, trial_markers, frame_rate=trial.frame_rate)
+        _, trial_markers = _found(hand, trial, mapping, marker_set, protocol if protocol != "paper" else None, side)
+    subject = calibrate(hand, solver.markers, trial_markers, frame_rate=trial.frame_rate,
+                        priors=calibration_priors(marker_set))
     if subject.rms_m > residual_limit_m and not accept_residual:
         raise InputError(f"the calibration does not fit: RMS marker residual {1e3 * subject.rms_m:.1f} mm over "
                          f"{subject.frames.size} frames, worst marker {subject.worst} ({1e3 * subject.worst_rms_m:.1f} mm); "

@@ -25,17 +25,47 @@ class ModelMarker:
     weight: float
 
 
-def load_marker_set(path: str | Path | None = None) -> dict[str, ModelMarker]:
-    """Read a marker-set TOML (``[markers]``: NAME = { link, offset, weight })."""
+def _read_marker_table(path: str | Path | None) -> tuple[dict, str]:
     where = DEFAULT_MARKER_SET if path is None else str(path)
     try:
         text = (resources.files("handdyn.data").joinpath(DEFAULT_MARKER_SET).read_text()
                 if path is None else Path(path).read_text())
-        table = tomllib.loads(text)
+        return tomllib.loads(text), where
     except FileNotFoundError:
         raise InputError("no such marker-set file", path=where) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"not valid TOML ({error})", path=where) from None
+
+
+def packaged_marker_set(protocol: str) -> Path:
+    """The packaged marker set of a protocol: markers.toml (paper) or markers_PROTOCOL.toml."""
+    name = DEFAULT_MARKER_SET if protocol == "paper" else f"markers_{protocol}.toml"
+    path = Path(str(resources.files("handdyn.data").joinpath(name)))
+    if not path.is_file():
+        raise InputError(f"no marker set on the model for protocol '{protocol}' (give --marker-set FILE)")
+    return path
+
+
+def calibration_priors(path: str | Path | None = None):
+    """The [calibration] priors of a marker set (handdyn.calibration.Priors; defaults where absent)."""
+    from handdyn.calibration import Priors
+
+    table, where = _read_marker_table(path)
+    section = table.get("calibration", {})
+    defaults = Priors()
+    try:
+        rest = float(section.get("rest_sd_deg", np.degrees(defaults.rest_sd_rad)))
+        return Priors(length_sd=float(section.get("length_sd", defaults.length_sd)),
+                      centre_sd_m=float(section.get("centre_sd_m", defaults.centre_sd_m)),
+                      offset_sd_m=float(section.get("offset_sd_m", defaults.offset_sd_m)),
+                      rest_sd_rad=float(np.radians(rest)) if rest > 0 else None)
+    except (TypeError, ValueError):
+        raise InputError("expected numbers in [calibration]", path=where) from None
+
+
+def load_marker_set(path: str | Path | None = None) -> dict[str, ModelMarker]:
+    """Read a marker-set TOML (``[markers]``: NAME = { link, offset, weight })."""
+    table, where = _read_marker_table(path)
     markers = {}
     for name, entry in table.get("markers", {}).items():
         try:

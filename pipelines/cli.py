@@ -333,7 +333,7 @@ def cmd_ik(args) -> int:
     result = ik_from_recording(
         hand, args.recording, mapping, args.marker_set, p,
         calibration=False if args.no_calibration else (args.calibration or True),
-        accept_residual=args.accept_residual,
+        accept_residual=args.accept_residual, protocol=args.protocol, side=args.side or "auto",
         residual_limit_m=1e-3 * (args.residual_mm if args.residual_mm is not None else 10.0),
     )
     result.angles.write_csv(out)
@@ -570,6 +570,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--accept-residual", action="store_true",
                    help="write the result even where the markers do not fit (residual above --residual-mm)")
     p.add_argument("--residual-mm", type=float, help="a frame fits badly above this RMS marker residual (default 10)")
+    p.add_argument("--protocol", help="marker protocol: paper (default) or skeleton (its marker set on the model)")
+    p.add_argument("--side", choices=("auto", "right", "left"), help="which hand (a left hand is mirrored onto the model)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_ik)
 

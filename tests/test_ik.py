@@ -86,4 +86,5 @@ def test_handdyn_ik_writes_angles_and_errors(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "RMS marker error median" in done.stdout and "worst marker" in done.stdout
     errors = (tmp_path / "errors.csv").read_text().splitlines()
-    assert errors[0] == "time,rms_error_m,worst_marker,worst_error_m,iterations" and len(errors) == 601
+    assert errors[0].startswith("time,rms_error_m,worst_marker,worst_error_m,iterations,IE_error_m,") and len(errors) == 601
+    assert (tmp_path / "errors.png").stat().st_size > 0 and "calibrated on" in done.stdout

@@ -1,0 +1,85 @@
+"""Subject calibration and inverse kinematics on hands that are not the model."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import handdyn
+from handdyn.calibration import calibrate
+from handdyn.ik import MarkerIK, ik_from_recording, smooth_markers
+
+import synthetic_hand
+
+ROOT = Path(__file__).resolve().parent.parent
+RECORDINGS = ROOT.parent / "shared" / "recordings"
+FLEXION = ("index_mcp", "index_pip", "index_dip", "thumb_mcp", "thumb_ip", "thumb_tmc")
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return handdyn.load_hand()
+
+
+def test_an_independent_hand_is_recovered_after_calibration(hand):
+    """Segments -14 to +18 % off Table 1's proportions, skin markers 5-8 mm dorsal, palm markers
+    placed otherwise, 0.3 mm noise per axis, gaps: calibrated on a range-of-motion trial of the
+    same hand, IK of the pinch take recovers every flexion within 2 degrees RMS."""
+    time, take, truth = synthetic_hand.markers()
+    rom_time, rom, _ = synthetic_hand.markers(seed=11, trial="range_of_motion")
+    generic = MarkerIK(hand)
+    before = generic.solve(smooth_markers(time, take, 0.998), time, generic.subject_scale(take))
+    subject = calibrate(hand, generic.markers, rom, frame_rate=synthetic_hand.RATE)
+    fitted = MarkerIK(hand, subject.markers, urdf_text=subject.urdf())
+    after = fitted.solve(smooth_markers(time, take, 0.998), time)
+    rms = {j: np.degrees(np.sqrt(np.mean((after.angles.column(j) - truth[j]) ** 2))) for j in FLEXION}
+    assert all(v <= 2.0 for v in rms.values()), rms
+    assert np.sqrt(np.mean(after.rms_error ** 2)) <= 1e-3
+    # Calibrated on the take itself (the default): the same bound.
+    own = calibrate(hand, generic.markers, take, frame_rate=synthetic_hand.RATE)
+    again = MarkerIK(hand, own.markers, urdf_text=own.urdf()).solve(smooth_markers(time, take, 0.998), time)
+    worst = max(np.degrees(np.sqrt(np.mean((again.angles.column(j) - truth[j]) ** 2))) for j in FLEXION)
+    assert worst <= 2.0
+    # The generic model, uniformly scaled, could not: its thumb MCP is off by tens of degrees.
+    assert np.degrees(np.sqrt(np.mean((before.angles.column("thumb_mcp") - truth["thumb_mcp"]) ** 2))) > 10
+    # The dorsal skin heights (5-8 mm, -y of each link) are found.
+    for name, height in (("IMCP", 0.007), ("IPIP", 0.006), ("TMCP", 0.008), ("TIP", 0.006)):
+        assert subject.markers[name].offset[1] == pytest.approx(-height, abs=2e-3), name
+
+
+def test_the_calibration_finds_the_sample_subjects_sizes(hand):
+    """data/subject4.csv is the model scaled by 1.10 (data/README.md)."""
+    recording = ik_from_recording(hand, ROOT / "data" / "subject4.csv", calibration=True)
+    params = handdyn.load_hand().parameters
+    for segment, length in recording.calibration.lengths.items():
+        assert length / params.segments[segment].length == pytest.approx(1.10, rel=0.04), segment
+    assert np.median(recording.rms_error) < 0.5e-3
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=ROOT)
+
+
+@pytest.mark.skipif(not RECORDINGS.is_dir(), reason="../shared/recordings is not here")
+def test_gait_markers_named_as_a_hand_do_not_fit(tmp_path):
+    (tmp_path / "gait.c3d").symlink_to(RECORDINGS / "ezc3d_Qualisys.c3d")
+    (tmp_path / "markers.toml").write_text('[markers]\nIE = "R_FM1"\nIDIP = "R_FCC"\nIPIP = "R_TAM"\nIMCP = "R_FLE"\n'
+                                           'TE = "R_FM5"\nTIP = "R_FAL"\nTMCP = "R_TTC"\nTMCD = "R_FTC"\nTMCV = "R_FME"\n'
+                                           'RSP = "R_IAS"\nUSP = "L_IAS"\n')
+    done = _cli("ik", tmp_path / "gait.c3d", "--out", tmp_path / "q.csv")
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+    assert "does not fit" in done.stderr and "worst marker" in done.stderr
+    assert not (tmp_path / "q.csv").exists()
+
+
+@pytest.mark.skipif(not RECORDINGS.is_dir(), reason="../shared/recordings is not here")
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_the_skeleton_fits_after_calibration(hand, side):
+    result = ik_from_recording(hand, RECORDINGS / "rosemotion_SeanR06_Take_001.c3d", protocol="skeleton", side=side,
+                               calibration=True, accept_residual=False)
+    assert np.sqrt(np.mean(result.rms_error ** 2)) <= 3e-3

@@ -27,6 +27,7 @@ demo: $(STAMP)
 # Regenerate urdf/right_hand.urdf from the parameter table handdyn/data/right_hand.toml.
 urdf: $(STAMP)
 	$(BIN)/python -m handdyn.urdf_builder urdf/right_hand.urdf
+	$(BIN)/python -m handdyn.urdf_builder --tmc2 urdf/right_hand_tmc2.urdf
 
 # Regenerate urdf/motionview_hand.urdf (and its table of numbers) from the authors' MotionView
 # file, read in place; it is not part of the project.

@@ -149,10 +149,11 @@ class Calibration:
                 moved[key] = moved[key] + to_mv @ self.centre_shift[digit]
         return replace(params, segments=segments, motionview_points=moved, source="calibrated")
 
-    def urdf(self) -> str:
+    def urdf(self, tmc_dofs: int = 1) -> str:
+        """The subject's URDF (``tmc_dofs = 2``: with the flexing TMC of the ``tmc2`` model)."""
         from handdyn.urdf_builder import build_urdf
 
-        return build_urdf(self.parameters())
+        return build_urdf(self.parameters(), tmc_dofs)
 
     def marker_set(self) -> str:
         """The subject's marker set as a marker-set TOML (handdyn/data/markers.toml's format)."""

@@ -18,7 +18,8 @@ STANDARD_GRAVITY = 9.81  # [m/s^2], the paper's g
 
 #: Packaged models by name: the default (the paper's planar digits, Table 1 cylinders) and the
 #: MotionView-faithful one (handdyn.motionview: 3D thumb axes, the file's inertias, a 2-DOF TMC).
-MODELS = {"default": URDF_NAME, "motionview": "motionview_hand.urdf"}
+#: ``tmc2``: the default model with a second, flexing TMC degree of freedom (thumb_tmc_flexion).
+MODELS = {"default": URDF_NAME, "motionview": "motionview_hand.urdf", "tmc2": "right_hand_tmc2.urdf"}
 
 
 def default_urdf_path(name: str = URDF_NAME) -> Path:
@@ -135,8 +136,10 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
     names = tuple(model.names[1:])
     if set(JOINT_NAMES) <= set(names):
         table = load_parameters()
-        # The parameter table describes the packaged hand only (a subject's URDF has its own sizes).
-        parameters = table if path.resolve() == default_urdf_path().resolve() else None
+        # The parameter table describes the packaged hands only (a subject's URDF has its own sizes).
+        packaged = {default_urdf_path().resolve(), default_urdf_path(MODELS["tmc2"]).resolve()} \
+            if default_urdf_path(MODELS["tmc2"]).is_file() else {default_urdf_path().resolve()}
+        parameters = table if path.resolve() in packaged else None
         digits = dict(DIGIT_JOINTS)
         # Joints beyond the 15 (the motionview model's unactuated thumb_tmc_2) hold 0 in a posture.
         order = [names.index(n) for n in JOINT_NAMES]

@@ -52,6 +52,8 @@ class IKResult:
     iterations: np.ndarray
     scale: float = 1.0
     calibration: object = None  # a handdyn.calibration.Calibration when the subject was calibrated
+    solver: object = None       # the MarkerIK that fitted it, and the markers it fitted
+    fitted_markers: dict | None = None
     marker_errors: np.ndarray | None = None  # (N, markers) distance model - measured [m], NaN where unseen
     marker_names: tuple = ()
 
@@ -216,6 +218,30 @@ class MarkerIK:
                         marker_errors=scale * per_marker, marker_names=tuple(self.names))
 
 
+def markers_in_palm(result: IKResult, measured: dict[str, np.ndarray], solver: "MarkerIK") -> dict:
+    """Measured and model markers in the palm frame, per frame: name -> (measured, model) (N, 3)
+    [m], for drawing them on the fixed-base hand (handdyn.viewer)."""
+    out = {}
+    n = len(result.angles)
+    for name in solver.names:
+        measured_palm = np.full((n, 3), np.nan)
+        model_palm = np.empty((n, 3))
+        out[name] = (measured_palm, model_palm)
+    q = pin.neutral(solver.model)
+    for k in range(n):
+        base = pin.XYZQUATToSE3(np.concatenate([result.base[k, :3] / result.scale, result.base[k, 3:]]))
+        q[:7] = pin.SE3ToXYZQUAT(pin.SE3.Identity())
+        q[7:] = result.angles.values[k]
+        pin.framesForwardKinematics(solver.model, solver.data, q)
+        inverse = base.inverse()
+        for name in solver.names:
+            out[name][1][k] = solver.data.oMf[solver.frame_ids[name]].translation * result.scale
+            x = measured[name][k] / result.scale
+            if np.isfinite(x).all():
+                out[name][0][k] = inverse.act(x) * result.scale
+    return out
+
+
 def smooth_markers(time: np.ndarray, markers: dict[str, np.ndarray], p: float) -> dict[str, np.ndarray]:
     """Each marker coordinate through the paper's smoothing spline (normalised abscissa), fitted
     to the frames where the marker is visible; missing frames stay missing."""
@@ -249,10 +275,11 @@ def _frame_ranges(frames: np.ndarray, recording_frames: np.ndarray, limit: int =
 def check_fit(result: IKResult, recording_frames: np.ndarray, limit_m: float = RESIDUAL_LIMIT_M,
               fraction: float = RESIDUAL_FRACTION, where: str | None = None) -> None:
     """Raise InputError (one line: the frames and the worst marker) when the residual stays above
-    ``limit_m`` in more than ``fraction`` of the frames, or a frame hit the iteration cap."""
+    ``limit_m``, or the fit hits the iteration cap, in more than ``fraction`` of the frames (a
+    frame that needs every iteration but fits is slow, not wrong)."""
     bad = np.flatnonzero(result.rms_error > limit_m)
     capped = np.flatnonzero(result.iterations >= MAX_ITERATIONS)
-    if bad.size > fraction * result.rms_error.size or capped.size:
+    if bad.size > fraction * result.rms_error.size or capped.size > fraction * result.rms_error.size:
         frames = bad if bad.size > fraction * result.rms_error.size else capped
         k = int(frames[np.argmax(result.worst_error[frames])])
         what = (f"RMS marker residual above {1e3 * limit_m:g} mm in {bad.size} of {result.rms_error.size} frames"
@@ -316,7 +343,7 @@ def ik_from_recording(
     markers = smooth_markers(time, raw, smoothing_p) if smoothing_p is not None else raw
     if not calibration:
         scale = solver.subject_scale(markers) if scale_to_subject else 1.0
-        result = solver.solve(markers, time, scale)
+        result = replace(solver.solve(markers, time, scale), solver=solver, fitted_markers=markers)
         if not accept_residual:
             check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(path))
         return result
@@ -333,8 +360,10 @@ def ik_from_recording(
         raise InputError(f"the calibration does not fit: RMS marker residual {1e3 * subject.rms_m:.1f} mm over "
                          f"{subject.frames.size} frames, worst marker {subject.worst} ({1e3 * subject.worst_rms_m:.1f} mm); "
                          "are these the hand's markers? (--accept-residual to go on)", path=str(trial.path))
-    fitted = MarkerIK(hand, subject.markers, urdf_text=subject.urdf())
-    result = replace(fitted.solve(markers, time), calibration=subject)
+    from handdyn.urdf_builder import TMC_FLEXION
+
+    fitted = MarkerIK(hand, subject.markers, urdf_text=subject.urdf(2 if TMC_FLEXION in hand.joint_names else 1))
+    result = replace(fitted.solve(markers, time), calibration=subject, solver=fitted, fitted_markers=markers)
     if not accept_residual:
         check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(path))
     return result

@@ -230,8 +230,20 @@ def _tip(segment: Segment, name: str) -> list[str]:
     return [f'  <link name="{name}"/>', _joint(f"{name}_fixed", "fixed", segment.name, name, pose)]
 
 
-def build_urdf(params: HandParameters | None = None) -> str:
-    """The URDF text of the hand described by ``params`` (the packaged table by default)."""
+#: The second TMC degree of freedom of the ``tmc2`` variant: flexion/extension of the first
+#: metacarpal about the axis perpendicular to the paper's TMC axis and to the thumb.
+TMC_FLEXION = "thumb_tmc_flexion"
+TMC_FLEXION_LIMITS = (-0.5236, 0.7854)  # [rad], -30 to 45 degrees
+
+
+def build_urdf(params: HandParameters | None = None, tmc_dofs: int = 1) -> str:
+    """The URDF text of the hand described by ``params`` (the packaged table by default).
+
+    ``tmc_dofs = 2``: the thumb's TMC also flexes (``thumb_tmc_flexion`` about the y axis of the
+    thumb frame, after ``thumb_tmc``, through a massless link): the paper's limitation 1 (2D thumb).
+    """
+    if tmc_dofs not in (1, 2):
+        raise ValueError("tmc_dofs must be 1 or 2")
     params = params or load_parameters()
     geometry = digit_geometry(params)
     base = Pose(np.zeros(3), np.eye(3))
@@ -268,6 +280,17 @@ def build_urdf(params: HandParameters | None = None) -> str:
                 pose = placement.first_joint.relative_to(parent_pose)
             else:
                 pose = Pose(np.array([segments[k - 1].length, 0.0, 0.0]), np.eye(3))
+            if joint == "thumb_tmc" and tmc_dofs == 2:
+                parts.append('  <link name="thumb_tmc_cross"/>')
+                parts.append(_joint(joint, "revolute", parent, "thumb_tmc_cross", pose, params.limits[joint], params))
+                # About the thumb frame's -y (positive turns the metacarpal toward the palm), with
+                # no turn of the frame: the metacarpal keeps the thumb frame's axes.
+                parts.append(_cylinder_link(segment, "skin", joint_sphere=True))
+                parts.append(_joint(TMC_FLEXION, "revolute", "thumb_tmc_cross", segment.name,
+                                    Pose(np.zeros(3), np.eye(3)), TMC_FLEXION_LIMITS, params)
+                             .replace('<axis xyz="0 0 1"/>', '<axis xyz="0 -1 0"/>'))
+                parent = segment.name
+                continue
             parts.append(_cylinder_link(segment, "skin", joint_sphere=True))
             parts.append(
                 _joint(joint, "revolute", parent, segment.name, pose, params.limits[joint], params)
@@ -280,10 +303,12 @@ def build_urdf(params: HandParameters | None = None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    dofs = 2 if "--tmc2" in argv else 1
+    argv = [a for a in argv if a != "--tmc2"]
     if len(argv) != 1:
-        print("usage: python -m handdyn.urdf_builder OUT.urdf", file=sys.stderr)
+        print("usage: python -m handdyn.urdf_builder [--tmc2] OUT.urdf", file=sys.stderr)
         return 2
-    Path(argv[0]).write_text(build_urdf())
+    Path(argv[0]).write_text(build_urdf(tmc_dofs=dofs))
     print(f"wrote {argv[0]}")
     return 0
 

@@ -38,6 +38,8 @@ from handdyn.files import atomic_write_text
 from handdyn.hand import Hand
 from handdyn.timeseries import TimeSeries
 
+MARKER_RADIUS = 0.0025  # [m]
+
 #: One colour per digit (RGBA), chosen to stay distinct for colour-blind viewers (Okabe-Ito).
 DIGIT_COLOURS = {
     "thumb": (0.90, 0.62, 0.00, 1.0),
@@ -245,12 +247,57 @@ class HandViewer:
                 rotations[n, f] = placement.rotation
         return {name: (positions[n], rotations[n]) for n, name in enumerate(names)}
 
-    def animate(self, time, q, overlay=None, fps: float = DEFAULT_FPS, loop: bool = True) -> int:
+    def _marker_clips(self, markers, time, frame_times, frames, fps) -> dict:
+        """Spheres for the measured (red) and model (green) markers and a thin cylinder between
+        them (the residual), animated; ``markers``: name -> (measured, model), (N, 3) [m] in the
+        palm frame at ``time`` (NaN where unseen: the sphere shrinks away)."""
+        import meshcat.geometry as g
+
+        root = self.vis["markers"]
+        root.set_transform(tf.translation_matrix(-np.asarray(SCENE_CENTRE)))
+        clips = {}
+        up = np.array([0.0, 1.0, 0.0])  # three.js cylinders lie along y
+        for name, (measured, model) in markers.items():
+            def resample(xyz):
+                seen = np.isfinite(xyz).all(axis=1)
+                out = np.column_stack([np.interp(frame_times, time[seen], xyz[seen, k]) for k in range(3)]) \
+                    if seen.any() else np.zeros((frame_times.size, 3))
+                visible = np.interp(frame_times, time, seen.astype(float)) > 0.5
+                return out, visible
+            m, seen_m = resample(measured)
+            f, _ = resample(model)
+            for kind, xyz, colour in (("measured", m, 0xD62728), ("model", f, 0x2CA02C)):
+                node = root[kind][name]
+                node.set_object(g.Sphere(MARKER_RADIUS), g.MeshLambertMaterial(color=colour))
+                scale = np.where(seen_m[:, None] | (kind == "model"), 1.0, 1e-3) * np.ones((1, 3))
+                clips[node.path] = AnimationClip(tracks={
+                    "position": AnimationTrack("position", "vector3", frames, xyz.tolist()),
+                    "scale": AnimationTrack("scale", "vector3", frames, scale.tolist())}, fps=fps)
+            residual = m - f
+            length = np.linalg.norm(residual, axis=1)
+            direction = np.divide(residual, length[:, None], out=np.tile(up, (length.size, 1)), where=length[:, None] > 1e-12)
+            turns = []
+            for d in direction:
+                axis = np.cross(up, d)
+                s_, c_ = np.linalg.norm(axis), float(up @ d)
+                turns.append(Rotation.from_rotvec(axis / s_ * np.arctan2(s_, c_)).as_quat() if s_ > 1e-12 else [0.0, 0.0, 0.0, 1.0])
+            node = root["residual"][name]
+            node.set_object(g.Cylinder(1.0, 0.3 * MARKER_RADIUS), g.MeshLambertMaterial(color=0x444444))
+            clips[node.path] = AnimationClip(tracks={
+                "position": AnimationTrack("position", "vector3", frames, (0.5 * (m + f)).tolist()),
+                "quaternion": AnimationTrack("quaternion", "quaternion", frames, np.asarray(turns).tolist()),
+                "scale": AnimationTrack("scale", "vector3", frames,
+                                        np.column_stack([np.ones_like(length), np.where(seen_m, length, 1e-6),
+                                                         np.ones_like(length)]).tolist())}, fps=fps)
+        return clips
+
+    def animate(self, time, q, overlay=None, fps: float = DEFAULT_FPS, loop: bool = True, markers=None) -> int:
         """Play the trajectory q(t) (and an ``overlay`` trajectory on a translucent hand).
 
         ``q`` and ``overlay``: (N, nq) arrays in [rad] or TimeSeries (absent joints at 0), at the
         times ``time`` [s]. The motion is resampled at ``fps`` frames per second of real time.
-        Returns the number of animation frames.
+        ``markers``: name -> (measured, model) positions (N, 3) [m] in the palm frame, drawn as
+        spheres with their residual between them. Returns the number of animation frames.
         """
         time = np.asarray(time, dtype=float)
         tracks = {"hand": self._as_matrix(q)}
@@ -275,6 +322,8 @@ class HandViewer:
                     fps=fps,
                 )
             viz.display(resampled[0])
+        if markers:
+            animation.clips.update(self._marker_clips(markers, time, frame_times, frames, fps))
         self.vis.set_animation(animation, play=True, repetitions=1000 if loop else 1)
         return n_frames
 

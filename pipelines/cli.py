@@ -323,6 +323,7 @@ def cmd_ik(args) -> int:
         raise InputError(f"--residual-mm {args.residual_mm}: expected a positive distance in mm")
     out = check_writable(args.out, args.force)
     errors_out = check_writable(args.errors, args.force) if args.errors else None
+    html_out = check_writable(args.html, args.force) if args.html else None
     subject_out = None
     if not args.no_calibration:
         subject_out = [check_writable(out.with_suffix(".subject.urdf"), args.force),
@@ -336,7 +337,14 @@ def cmd_ik(args) -> int:
         accept_residual=args.accept_residual, protocol=args.protocol, side=args.side or "auto",
         residual_limit_m=1e-3 * (args.residual_mm if args.residual_mm is not None else 10.0),
     )
-    result.angles.write_csv(out)
+    angles = result.angles
+    if args.rts is not None:
+        from handdyn.kalman import rts_smooth
+        from handdyn.timeseries import TimeSeries
+
+        smoothed = rts_smooth(angles.time, angles.values, args.rts, np.radians(args.rts_noise_deg))[:, :, 0]
+        angles = TimeSeries(angles.time, smoothed, angles.names, "rad")
+    angles.write_csv(out)
     if errors_out is not None:
         import csv
 
@@ -358,9 +366,19 @@ def cmd_ik(args) -> int:
           f"max {1e3 * result.rms_error.max():.2f} mm; worst marker {result.worst_marker[k]} "
           f"{1e3 * result.worst_error[k]:.2f} mm at t = {result.angles.time[k]:.3f} s")
     if result.calibration is not None:
+        atomic_write_text(subject_out[0], result.calibration.urdf(2 if "thumb_tmc_flexion" in hand.joint_names else 1))
+        atomic_write_text(subject_out[1], result.calibration.marker_set())
+    if html_out is not None:
+        from handdyn.hand import load_hand
+        from handdyn.ik import markers_in_palm
+        from handdyn.viewer import HandViewer
+
+        viewer = HandViewer(load_hand(subject_out[0]) if result.calibration is not None else hand)
+        viewer.animate(angles.time, angles, markers=markers_in_palm(result, result.fitted_markers, result.solver))
+        viewer.save_html(html_out, title=f"handdyn ik, {Path(args.recording).name}: measured (red) and model (green) markers")
+        print(f"wrote {html_out}: the fitted hand with measured (red) and model (green) markers and their residuals")
+    if result.calibration is not None:
         cal = result.calibration
-        atomic_write_text(subject_out[0], cal.urdf())
-        atomic_write_text(subject_out[1], cal.marker_set())
         sizes = ", ".join(f"{name} {1e3 * length:.1f} mm" for name, length in cal.lengths.items())
         print(f"calibrated on {cal.frames.size} frames ({'the take' if not args.calibration else args.calibration}): "
               f"RMS {1e3 * cal.rms_m:.2f} mm; {sizes}; wrote {subject_out[0]} and {subject_out[1]}")
@@ -457,9 +475,10 @@ def build_parser() -> argparse.ArgumentParser:
         "from torques, and the lateral-pinch verification. SI units in files (s, rad, N m).",
     )
     parser.add_argument("--urdf", help="hand model URDF (default: the packaged right_hand.urdf)")
-    parser.add_argument("--model", choices=("default", "motionview"),
-                        help="a packaged model: default (the paper's planar digits) or motionview (built from the "
-                        "authors' MotionView file: 3D thumb axes, its inertias, a 2-DOF TMC)")
+    parser.add_argument("--model", choices=("default", "motionview", "tmc2"),
+                        help="a packaged model: default (the paper's planar digits), motionview (built from the "
+                        "authors' MotionView file: 3D thumb axes, its inertias, its universal-joint TMC) or tmc2 "
+                        "(the default with a flexing TMC as well, thumb_tmc_flexion)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("verify", help="the paper's verification: sigmoid kinematics -> RNEA -> ABA -> Table 2")
@@ -570,6 +589,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--accept-residual", action="store_true",
                    help="write the result even where the markers do not fit (residual above --residual-mm)")
     p.add_argument("--residual-mm", type=float, help="a frame fits badly above this RMS marker residual (default 10)")
+    p.add_argument("--html", metavar="FILE", help="an offline 3D animation: the fitted hand, measured and model markers")
+    p.add_argument("--rts", type=float, metavar="JERK_SD",
+                   help="RTS (Kalman) smoothing of the joint angles, process noise: white jerk of this SD "
+                   "[rad/s^3 sqrt(s)] (e.g. 50; smaller smooths more); with --no-smoothing, instead of the spline")
+    p.add_argument("--rts-noise-deg", type=float, default=0.5, help="the angles' measurement noise for --rts [deg] (default 0.5)")
     p.add_argument("--protocol", help="marker protocol: paper (default) or skeleton (its marker set on the model)")
     p.add_argument("--side", choices=("auto", "right", "left"), help="which hand (a left hand is mirrored onto the model)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")

@@ -206,6 +206,13 @@ def _read_rows(path: Path) -> list[list[str]]:
         raise InputError(f"not a recording: not a valid CSV file ({error})", path=str(path)) from None
 
 
+def _read_lines(path: Path) -> list[str]:
+    try:
+        return path.read_text(encoding="utf-8-sig").splitlines()
+    except UnicodeDecodeError:
+        raise InputError("not a recording: not a text file", path=str(path)) from None
+
+
 def _key_values(row: list[str]) -> dict[str, str]:
     return {row[i].strip(): row[i + 1].strip() for i in range(0, len(row) - 1, 2) if row[i].strip()}
 
@@ -391,10 +398,7 @@ def read_trc(path: str | Path) -> Recording:
     """
     path = Path(path)
     where = str(path)
-    try:
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
-    except UnicodeDecodeError:
-        raise InputError("not a recording: not a text file", path=where) from None
+    lines = _read_lines(path)
     if not lines or not lines[0].startswith("PathFileType"):
         raise InputError("not a recording: expected a TRC file starting with 'PathFileType'", path=where)
     if len(lines) < 5:
@@ -459,10 +463,7 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
     """
     path = Path(path)
     where = str(path)
-    try:
-        lines = path.read_text(encoding="utf-8-sig").splitlines()
-    except UnicodeDecodeError:
-        raise InputError("not a recording: not a text file", path=where) from None
+    lines = _read_lines(path)
     meta: dict[str, list[str]] = {}
     k = 0
     while k < len(lines):

@@ -123,9 +123,6 @@ class Calibration:
     evaluations: int
     per_marker_rms_m: dict[str, float] = field(default_factory=dict)
 
-    def ratios(self, generic: dict[str, float]) -> dict[str, float]:
-        return {name: self.lengths[name] / generic[name] for name in self.lengths}
-
     def parameters(self):
         """The subject's parameter table (handdyn.parameters), for handdyn.urdf_builder."""
         from handdyn.parameters import FINGERS, load_parameters

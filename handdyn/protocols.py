@@ -78,10 +78,6 @@ class Protocol:
     clusters: dict[str, tuple[str, ...]] = field(default_factory=dict)
     source: str = ""
 
-    @property
-    def has_side_placeholders(self) -> bool:
-        return any(key in label for label in self.markers.values() for key in SIDE_SPELLINGS)
-
     def markers_of(self, reference) -> set[str]:
         """The markers a point, a direction or a list of them is built from."""
         if isinstance(reference, (list, tuple)):

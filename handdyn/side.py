@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 
-SIDES = ("right", "left")
 SIDE_OPTIONS = ("auto", "right", "left")
 MIRROR = np.diag([-1.0, 1.0, 1.0])
 

@@ -236,8 +236,15 @@ def cmd_info(args) -> int:
     return 0
 
 
+def _check_smoothing_hz(args) -> None:
+    if args.smoothing_hz is not None and not args.smoothing_hz > 0:
+        raise InputError(f"--smoothing-hz {args.smoothing_hz:g}: expected a cut-off frequency above 0 Hz")
+
+
 def cmd_validate(args) -> int:
     from pipelines.validation import validate
+
+    _check_smoothing_hz(args)
 
     hand = _load_hand(args)
     run = validate(
@@ -257,6 +264,8 @@ def cmd_validate(args) -> int:
 def _measurement_config(args) -> dict:
     """The validation config with the command line's measurement options applied."""
     from pipelines.validation import load_config
+
+    _check_smoothing_hz(args)
 
     config = load_config(args.config)
     processing = config["processing"]

@@ -66,6 +66,9 @@ def measurement_options(config: dict) -> dict:
     """measure()'s keyword arguments from a validation config."""
     processing = config["processing"]
     cutoff = float(processing["smoothing_hz"])
+    if not (np.isfinite(cutoff) and cutoff >= 0):
+        raise InputError(f"smoothing_hz {cutoff:g}: expected a cut-off frequency > 0 [Hz] (0: the paper's spline)",
+                         field="processing.smoothing_hz")
     return {
         "side": processing["side"],
         "max_gap": int(processing["max_gap_frames"]),

@@ -257,7 +257,11 @@ def cmd_validate(args) -> int:
     ok = len(run.results) - len(run.failed)
     print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
     for result in run.failed:
-        print(f"handdyn validate: error: {result.error}", file=sys.stderr)
+        if result.error is not None:
+            print(f"handdyn validate: error: {result.error}", file=sys.stderr)
+        else:
+            print(f"handdyn validate: implausible: {result.path}: {result.reason} (--accept-implausible to run it anyway)",
+                  file=sys.stderr)
     return EXIT_BAD_INPUT if run.failed else 0
 
 

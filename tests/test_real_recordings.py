@@ -185,4 +185,5 @@ def test_gait_markers_mapped_onto_the_hand_are_implausible(tmp_path):
     assert len(summary) == 2 and ",implausible," in summary[1]
     assert "hand size" in summary[1] and "x the model's" in summary[1]
     assert "IMPLAUSIBLE" in done.stdout
+    assert len(done.stderr.strip().splitlines()) == 1 and "implausible: " in done.stderr and "None" not in done.stderr
     assert not (tmp_path / "out" / "gait").exists()

@@ -177,12 +177,22 @@ class HandViewer:
         frames: Draw the joint frames (x red, y green, z blue, 1 cm).
     """
 
-    def __init__(self, hand: Hand, *, server: bool = False, colours: str = "digits", frames: bool = False):
+    def __init__(self, hand: Hand, *, server: bool = False, colours: str = "digits", frames: bool = False,
+                 host: str = "127.0.0.1"):
         self.hand = hand
         self.server = server
         self.recorder = None if server else SceneRecorder()
-        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL itself
-            self.vis = meshcat.Visualizer() if server else meshcat.Visualizer(window=self.recorder)
+        self.server_process = None
+        if server:
+            # handdyn's own launch of meshcat's server: bound to ``host`` (loopback by default; meshcat's
+            # listens on every interface) and dying with this process.
+            from handdyn.meshcat_server import start
+
+            self.server_process, zmq_url, self._web_url = start(host)
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.vis = meshcat.Visualizer(zmq_url=zmq_url)
+        else:
+            self.vis = meshcat.Visualizer(window=self.recorder)
         self.colours = colours
         self.frames = frames
         self.hands: dict[str, MeshcatVisualizer] = {}
@@ -341,7 +351,7 @@ class HandViewer:
         """The live viewer's address (server=True only)."""
         if not self.server:
             raise InputError("this viewer records a static scene; create it with server=True for a URL")
-        return self.vis.url()
+        return self._web_url
 
     def html(self, title: str = "handdyn") -> str:
         """The scene as one self-contained HTML page (offline: no network access needed)."""
@@ -363,11 +373,10 @@ class HandViewer:
 
     def close(self) -> None:
         """Stop the meshcat server if this viewer started one."""
-        if self.server:
-            process = getattr(self.vis.window, "server_proc", None)
-            if process is not None and process.poll() is None:
-                process.kill()
-                process.wait()
+        process = self.server_process
+        if process is not None and process.poll() is None:
+            process.kill()
+            process.wait()
 
 
 def animation_html(hand: Hand, time, q, path: str | Path, overlay=None, title: str = "handdyn") -> Path:

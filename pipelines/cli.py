@@ -17,6 +17,12 @@ EXIT_BAD_INPUT = 2
 DEFAULT_PASSIVE = "default"
 
 
+def check_not_input(output, inputs) -> None:
+    from handdyn.files import check_not_input as check
+
+    check(output, inputs)
+
+
 def _initial_state(hand, text: str | None, what: str) -> np.ndarray | None:
     """--q0/--v0: a posture name, 15 comma-separated numbers, or joint=value pairs."""
     if text is None:
@@ -102,11 +108,13 @@ def cmd_torques(args) -> int:
     from handdyn.timeseries import read_csv
 
     out = check_writable(args.out, args.force)
+    check_not_input(out, [args.kinematics])
     hand = _load_hand(args)
     passive = _passive(hand, args.passive)
     passive_out = None
     if passive is not None:
         passive_out = check_writable(args.passive_out or out.with_name(out.stem + "_passive" + out.suffix), args.force)
+        check_not_input(passive_out, [args.kinematics, out])
     kinematics = read_csv(args.kinematics, "rad", hand.joint_names, min_samples_for(args.derivatives))
     torques = inverse_dynamics(
         hand, kinematics.time, kinematics, gravity=args.gravity, derivatives=args.derivatives, passive=passive,
@@ -127,6 +135,7 @@ def cmd_scale(args) -> int:
     from handdyn.scaling import subject_urdf
 
     out = check_writable(args.out, args.force)
+    check_not_input(out, [args.recording])
     mapping = resolve_mapping(args.markers, Path(args.recording).parent)
     urdf, ratios = subject_urdf(args.recording, mapping, args.body_mass)
     atomic_write_text(out, urdf)
@@ -141,10 +150,10 @@ def cmd_scale(args) -> int:
 
 def cmd_pinch(args) -> int:
     from handdyn.dynamics import inverse_dynamics
-    from handdyn.files import atomic_output, check_output_dir
+    from handdyn.files import atomic_output, claim_output_dir
     from handdyn.plots import plot_torque_against_force, save_figure
 
-    out = check_output_dir(args.out, args.force)
+    out = claim_output_dir(args.out, args.force, "pinch")
     hand = _load_hand(args)
     q = hand.posture(args.posture)
     forces = np.linspace(0.0, args.max_force, 21)
@@ -170,6 +179,7 @@ def cmd_simulate(args) -> int:
     from handdyn.timeseries import read_csv
 
     out = check_writable(args.out, args.force)
+    check_not_input(out, [args.torques])
     hand = _load_hand(args)
     torques = read_csv(args.torques, "N m", hand.joint_names, 2)
     result = simulate(
@@ -288,6 +298,7 @@ def cmd_angles(args) -> int:
     from pipelines.validation import measure_file
 
     out = check_writable(args.out, args.force)
+    check_not_input(out, [args.recording])
     config = _measurement_config(args)
     protocol = load_protocol(config["processing"]["protocol"])
     mapping = resolve_mapping(args.markers, Path(args.recording).parent, tuple(protocol.markers))
@@ -336,6 +347,9 @@ def cmd_ik(args) -> int:
         raise InputError(f"--residual-mm {args.residual_mm}: expected a positive distance in mm")
     out = check_writable(args.out, args.force)
     errors_out = check_writable(args.errors, args.force) if args.errors else None
+    for path in (out, errors_out):
+        if path is not None:
+            check_not_input(path, [args.recording] + ([args.calibration] if args.calibration else []))
     html_out = check_writable(args.html, args.force) if args.html else None
     subject_out = None
     if not args.no_calibration:
@@ -427,6 +441,8 @@ def cmd_view(args) -> int:
     from handdyn.viewer import HandViewer
 
     out = check_writable(args.html, args.force) if args.html else None
+    if out is not None:
+        check_not_input(out, [p for p in (args.trajectory, args.overlay) if p])
     hand = _load_hand(args)
     if args.posture is not None and args.trajectory is not None:
         raise InputError("give a TRAJECTORY.csv or --posture, not both")
@@ -443,7 +459,12 @@ def cmd_view(args) -> int:
         overlay = read_csv(args.overlay, "rad", hand.joint_names, 2)
         if not np.allclose(overlay.time, trajectory.time):
             overlay = _resample(overlay, trajectory.time)
-    viewer = HandViewer(hand, server=out is None, colours=args.colours, frames=args.frames)
+    from handdyn.meshcat_server import LOOPBACK
+
+    if out is None and args.host not in LOOPBACK:
+        print(f"handdyn view: warning: serving on {args.host}: anyone who can reach this address can see the scene",
+              file=sys.stderr)
+    viewer = HandViewer(hand, server=out is None, colours=args.colours, frames=args.frames, host=args.host)
     try:
         if trajectory is None:
             viewer.show_posture(hand.posture(args.posture))
@@ -625,6 +646,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--posture", help="show a still posture instead (initial, lateral_pinch)")
     p.add_argument("--html", metavar="FILE", help="write one self-contained HTML file instead of serving")
     p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="the address the live viewer listens on (default 127.0.0.1: this machine only)")
     p.add_argument("--colours", choices=("digits", "urdf"), default="digits")
     p.add_argument("--frames", action="store_true", help="draw the joint frames")
     p.add_argument("--force", action="store_true", help="overwrite --html if it exists")

@@ -10,6 +10,7 @@ simulation from rest, and the paper's metrics. Recordings that fail are reported
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import json
@@ -23,7 +24,7 @@ import numpy as np
 
 from handdyn.dynamics import joint_derivatives
 from handdyn.errors import HanddynError, InputError
-from handdyn.files import atomic_output, atomic_write_text, check_output_dir
+from handdyn.files import TEMP_PREFIX, atomic_output, atomic_write_text, claim_output_dir, inside, output_lock
 from handdyn.hand import Hand
 from handdyn.ik import ik_from_recording
 from handdyn.scaling import subject_urdf
@@ -483,6 +484,22 @@ def find_recordings(data_dir: Path) -> list[Path]:
     return files
 
 
+def folder_names(recordings: list[Path]) -> dict[Path, str]:
+    """A safe, distinct output folder name per recording: its stem, unless that is empty, starts
+    with a dot (``..``, ``.hidden``) or collides with another's ignoring case (``s.csv``, ``S.CSV``)."""
+    names, taken = {}, set()
+    for path in recordings:
+        stem = path.stem
+        base = stem.lstrip(".") or "recording"
+        base = base if base == stem else f"_{base}"
+        name, k = base, 2
+        while name.casefold() in taken:
+            name, k = f"{base}-{k}", k + 1
+        taken.add(name.casefold())
+        names[path] = name
+    return names
+
+
 def default_output(data_dir: Path) -> Path:
     """A new folder beside the data: DATA_DIR-validation."""
     data_dir = data_dir.resolve()
@@ -515,8 +532,22 @@ OUTPUT_FILES = ("angles.csv", "raw_angles.csv", "fills.csv", "checks.csv", "expe
                 "simulated.csv", "metrics.csv", "index.png", "thumb.png", "animation.html")
 
 
-def _fingerprint(path: Path, config: dict, mapping: dict | None) -> dict:
-    """What a recording's results depend on: the input's bytes, the parameters, the version."""
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _seal(record: dict) -> str:
+    return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
+
+
+def _sealed(record: dict) -> str:
+    """The manifest's JSON with a hash of its own content: an edited manifest is not trusted."""
+    return json.dumps(dict(record, seal=_seal(record)), indent=1, sort_keys=True)
+
+
+def _fingerprint(path: Path, config: dict, mapping: dict | None, urdf: str | None = None) -> dict:
+    """What a recording's results depend on: the input's bytes, the parameters, the model's URDF,
+    the version."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -526,23 +557,32 @@ def _fingerprint(path: Path, config: dict, mapping: dict | None) -> dict:
     return {
         "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
         "config_sha256": hashlib.sha256(json.dumps([config, mapping], sort_keys=True).encode()).hexdigest(),
+        "model_sha256": _sha256(Path(urdf)) if urdf else "",
         "handdyn": handdyn_version,
     }
 
 
-def _resumed(path: Path, folder: Path, fingerprint: dict) -> RecordingResult | None:
-    """The finished result of an earlier run, if it is complete and made from the same input."""
+def _resumed(path: Path, folder: Path, fingerprint: dict, name: str) -> RecordingResult | None:
+    """The finished result of an earlier run, if it is provably complete and up to date: the same
+    fingerprint, and every result file with the bytes the manifest recorded. Anything else (a
+    missing or edited file, a malformed manifest) means: compute again."""
     manifest = folder / MANIFEST
-    if not manifest.is_file() or not all((folder / name).is_file() for name in OUTPUT_FILES):
+    if not manifest.is_file() or not all((folder / n).is_file() for n in OUTPUT_FILES):
         return None
     try:
         saved = json.loads(manifest.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError):
+        seal = saved.pop("seal")
+        if seal != _seal(saved) or saved.get("fingerprint") != fingerprint or any(
+                saved["files"][n] != _sha256(folder / n) for n in OUTPUT_FILES):
+            return None
+        return _result_from_manifest(path, name, saved)
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError, AttributeError):
         return None
-    if saved.get("fingerprint") != fingerprint:
-        return None
+
+
+def _result_from_manifest(path: Path, name: str, saved: dict) -> RecordingResult:
     metrics = [JointMetrics(**m) for m in saved["metrics"]]
-    return RecordingResult(path.stem, path, metrics=metrics, seconds=saved["seconds"],
+    return RecordingResult(name, path, metrics=metrics, seconds=saved["seconds"],
                            tmc_pinch_rad=saved["tmc_pinch_rad"], resumed=True,
                            ik_rms_error_m=saved.get("ik_rms_error_m", float("nan")),
                            method_difference_deg=saved.get("method_difference_deg", {}),
@@ -557,18 +597,22 @@ def _resumed(path: Path, folder: Path, fingerprint: dict) -> RecordingResult | N
 def process_recording(task: tuple) -> RecordingResult:
     """One recording, computed and its files written (the manifest last): the unit of work of
     every scheduler. Returns the result without its time series, so a long batch stays small."""
-    urdf, path, config, mapping, out, resume = task
-    path, folder = Path(path), Path(out) / Path(path).stem
-    fingerprint = _fingerprint(path, config, mapping)
-    if resume and (done := _resumed(path, folder, fingerprint)) is not None:
+    urdf, path, config, mapping, out, resume, name = task
+    path, folder = Path(path), Path(out) / name
+    if not inside(folder, out) or folder.resolve() == Path(out).resolve():
+        raise InputError(f"recording folder '{name}' would lie outside the output folder", path=str(out))
+    fingerprint = _fingerprint(path, config, mapping, urdf)
+    if resume and (done := _resumed(path, folder, fingerprint, name)) is not None:
         return done
     hand = _worker_hand(urdf)
     result = validate_recording(hand, path, config, mapping)
+    result.name = name
     (folder / MANIFEST).unlink(missing_ok=True)  # from here on the folder is not a finished result
     if result.ok:
         write_recording_outputs(hand, result, Path(out), config.get("output", {}).get("export", "none"))
-        atomic_write_text(folder / MANIFEST, json.dumps({
-            "fingerprint": fingerprint, "seconds": result.seconds, "tmc_pinch_rad": result.tmc_pinch_rad,
+        atomic_write_text(folder / MANIFEST, _sealed({
+            "fingerprint": fingerprint, "files": {n: _sha256(folder / n) for n in OUTPUT_FILES},
+            "seconds": result.seconds, "tmc_pinch_rad": result.tmc_pinch_rad,
             "metrics": [asdict(m) for m in result.metrics], "ik_rms_error_m": result.ik_rms_error_m,
             "method_difference_deg": result.method_difference_deg,
             "scaled_metrics": [asdict(m) for m in result.scaled_metrics], "scale_ratios": result.scale_ratios,
@@ -576,17 +620,34 @@ def process_recording(task: tuple) -> RecordingResult:
             "joints_measured": list(result.measured_joints),
             "smoothing": result.smoothing, "smoothing_rms_rad": result.smoothing_rms_rad, "notes": result.notes,
             "tmc_measured_rad": result.tmc_measured_rad,
-        }, indent=1))
+        }))
     return replace(result, angles=None, run=None, plane_angles=None, scaled_run=None, subject_urdf=None,
                    measurement=None, joints_measured=result.measured_joints)
 
 
-def remove_partial_files(out: Path) -> int:
-    """Delete temporary files an interrupted run left behind (complete files are renamed)."""
-    leftovers = list(out.rglob(".*.part")) if out.is_dir() else []
+def remove_partial_files(out: Path, folders) -> int:
+    """Delete handdyn's own temporary files an interrupted run left in ``out`` and its recording
+    ``folders`` (complete files are renamed; nothing else, and nowhere else, is touched)."""
+    leftovers = []
+    for folder in [out, *(out / name for name in folders)]:
+        if folder.is_dir():
+            leftovers += [p for p in folder.glob(f"{TEMP_PREFIX}*.part") if p.is_file()]
     for path in leftovers:
         path.unlink(missing_ok=True)
     return len(leftovers)
+
+
+def remove_stale_folders(out: Path, current) -> list[str]:
+    """Recording folders of an earlier run whose recording is gone: handdyn's files removed (and
+    the folder, if that empties it). Returns their names."""
+    stale = []
+    for folder in sorted(p for p in out.iterdir() if p.is_dir() and (p / MANIFEST).is_file() and p.name not in current):
+        for name in (*OUTPUT_FILES, "plane_angles.csv", "methods.png", MANIFEST):
+            (folder / name).unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+        stale.append(folder.name)
+    return stale
 
 
 def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
@@ -631,12 +692,35 @@ def validate(
     the results of recordings already complete and up to date in ``out`` (same input bytes, same
     parameters, same handdyn) and compute the others; ``overwrite`` redoes everything.
     """
-    from tqdm import tqdm
-
     data_dir = Path(data_dir)
     recordings = find_recordings(data_dir)
-    out = check_output_dir(Path(out) if out else default_output(data_dir), overwrite or resume)
-    remove_partial_files(out)
+    out = Path(out) if out else default_output(data_dir)
+    if inside(out, data_dir) or inside(data_dir, out):
+        raise InputError(f"the output folder is, contains or lies inside the input folder {data_dir}: choose "
+                         "another --out", path=str(out))
+    if out.exists() and not out.is_dir():
+        raise InputError("exists and is not a directory", path=str(out))
+    if resume and overwrite:
+        raise InputError("--resume keeps finished results and --force redoes them: choose one")
+    with output_lock(out):
+        return _validate_locked(hand, data_dir, recordings, out, overwrite=overwrite, markers=markers,
+                                config_path=config_path, max_gap=max_gap, start=start, jobs=jobs, scheduler=scheduler,
+                                resume=resume, method=method, export=export, scaled=scaled, protocol=protocol,
+                                side=side, smoothing_hz=smoothing_hz, accept_implausible=accept_implausible,
+                                progress=progress)
+
+
+def _validate_locked(hand, data_dir, recordings, out, *, overwrite, markers, config_path, max_gap, start, jobs,
+                     scheduler, resume, method, export, scaled, protocol, side, smoothing_hz, accept_implausible,
+                     progress) -> ValidationRun:
+    from tqdm import tqdm
+
+    claim_output_dir(out, overwrite or resume, "validate")
+    names = folder_names(recordings)
+    remove_partial_files(out, names.values())
+    stale = remove_stale_folders(out, set(names.values()))
+    if stale:
+        progress(f"removed the results of recordings no longer in {data_dir}: {', '.join(stale)}")
     config = load_config(config_path)
     if max_gap is not None:
         config["processing"]["max_gap_frames"] = max_gap
@@ -654,7 +738,7 @@ def validate(
             config["processing"][key] = value
     mapping = resolve_mapping(markers, data_dir, tuple(load_protocol(config["processing"]["protocol"]).markers))
     urdf = str(hand.urdf_path)
-    tasks = [(urdf, str(path), config, mapping, str(out), resume) for path in recordings]
+    tasks = [(urdf, str(path), config, mapping, str(out), resume, names[path]) for path in recordings]
     jobs = jobs or os.cpu_count() or 1
     by_path = {}
     bar = tqdm(total=len(tasks), unit="recording", disable=None, file=sys.stderr, leave=False)

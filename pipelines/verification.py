@@ -30,7 +30,7 @@ import numpy as np
 
 from handdyn.dynamics import joint_derivatives
 from handdyn.errors import InputError
-from handdyn.files import check_output_dir
+from handdyn.files import claim_output_dir
 from handdyn.hand import Hand
 from handdyn.plots import plot_expected_vs_obtained, plot_torques, save_figure
 from handdyn.report import image, link, paragraph, table, write_report
@@ -298,7 +298,7 @@ def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False
     ``table2.csv`` and ``readings.csv``."""
     from handdyn.hand import load_hand
 
-    out = check_output_dir(out, overwrite)
+    out = claim_output_dir(out, overwrite, "verify --model motionview")
     config = load_config(config_path)
     default = load_hand()
     chosen = config["motionview"]["inertia"]
@@ -419,7 +419,7 @@ def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: st
         if posture is not None:
             raise InputError("--posture is not available with --model motionview (the paper's process runs the pinch)")
         return verify_motionview(hand, out, overwrite, config_path)
-    out = check_output_dir(out, overwrite)
+    out = claim_output_dir(out, overwrite, "verify")
     config = load_config(config_path)
     if posture is not None:
         hand.posture(posture)  # an unknown name is an error before anything runs

@@ -103,7 +103,8 @@ def test_handdyn_view_serves_a_page_the_browser_loads_and_stops_cleanly(tmp_path
 
 def _meshcat_servers():
     out = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout
-    return [line.split()[0] for line in out.splitlines() if "meshcat.servers.zmqserver" in line]
+    return [line.split()[0] for line in out.splitlines()
+            if "meshcat.servers.zmqserver" in line or "handdyn.meshcat_server" in line]
 
 
 def test_view_html_from_the_command_line(tmp_path):
@@ -114,3 +115,27 @@ def test_view_html_from_the_command_line(tmp_path):
     assert "plays offline" in done.stdout and out.stat().st_size > 100_000
     again = subprocess.run([sys.executable, "-m", "pipelines.cli", "view", "--html", out], capture_output=True, text=True)
     assert again.returncode == 2 and "--force" in again.stderr
+
+
+def test_the_live_viewer_listens_on_loopback_only_and_dies_with_handdyn():
+    """No browser needed: the server's listening sockets, and a kill -9 of its parent."""
+    import psutil
+
+    before = set(_meshcat_servers())
+    process = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "view", "--posture", "lateral_pinch"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        assert "http://127.0.0.1:" in line, line
+        servers = set(_meshcat_servers()) - before
+        assert len(servers) == 1
+        server = psutil.Process(int(servers.pop()))
+        listening = [c.laddr for c in server.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN]
+        assert listening and all(address.ip in ("127.0.0.1", "::1") for address in listening), listening
+    finally:
+        process.kill()  # kill -9: no clean-up runs in handdyn
+        process.wait(timeout=20)
+    deadline = time.time() + 10
+    while set(_meshcat_servers()) - before and time.time() < deadline:
+        time.sleep(0.2)
+    assert not set(_meshcat_servers()) - before, "the meshcat server outlived a killed handdyn"

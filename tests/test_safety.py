@@ -1,0 +1,138 @@
+"""handdyn touches only what it made, resumes only what it can prove, and one run owns a folder."""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "data"
+
+
+def run(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def lab(tmp_path, names=("subject1.csv",)):
+    data = tmp_path / "lab"
+    data.mkdir()
+    for k, name in enumerate(names):
+        shutil.copy(DATA / f"subject{k % 6 + 1}.csv", data / name)
+    return data
+
+
+def one_line_exit_2(done):
+    return done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+
+
+def test_a_recording_named_dot_dot_writes_nothing_outside_the_output(tmp_path):
+    data = lab(tmp_path, ("...csv", "s.csv", "S.CSV"))
+    before = sorted(p.name for p in tmp_path.iterdir())
+    done = run("validate", data, "--out", tmp_path / "out", "--jobs", "1")
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(before + ["out"])
+    folders = sorted(p.name for p in (tmp_path / "out").iterdir() if p.is_dir())
+    assert folders == ["S", "_recording", "s-2"]  # sorted recordings: ...csv, S.CSV, s.csv
+    assert len({f.casefold() for f in folders}) == 3
+
+
+def test_force_and_resume_touch_only_handdyns_files(tmp_path):
+    data = lab(tmp_path)
+    out = tmp_path / "out"
+    assert run("validate", data, "--out", out).returncode == 0
+    (out / "sub").mkdir()
+    (out / "sub" / ".movie.mkv.part").write_text("a user's download")
+    (out / "notes.txt").write_text("mine")
+    (out / "subject1" / ".x.part").write_text("mine too")
+    for option in ("--force", "--resume"):
+        assert run("validate", data, "--out", out, option).returncode == 0
+        assert (out / "sub" / ".movie.mkv.part").read_text() == "a user's download"
+        assert (out / "notes.txt").read_text() == "mine" and (out / "subject1" / ".x.part").read_text() == "mine too"
+
+
+def test_a_users_own_folder_is_refused_for_force_and_resume(tmp_path):
+    data = lab(tmp_path)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "summary.csv").write_text("my own summary\n")
+    for option in ("--force", "--resume"):
+        done = run("validate", data, "--out", mine, option)
+        assert one_line_exit_2(done) and "was not made by handdyn" in done.stderr
+    assert (mine / "summary.csv").read_text() == "my own summary\n" and sorted(p.name for p in mine.iterdir()) == ["summary.csv"]
+
+
+def test_output_onto_input_is_refused_even_with_force(tmp_path):
+    data = lab(tmp_path)
+    for out in (data, data / "results"):
+        done = run("validate", data, "--out", out, "--force")
+        assert one_line_exit_2(done) and "input folder" in done.stderr
+    kinematics = tmp_path / "kin.csv"
+    kinematics.write_text("time,index_mcp\n0,0\n0.1,0.1\n0.2,0.2\n0.3,0.3\n0.4,0.4\n0.5,0.5\n0.6,0.6\n")
+    original = kinematics.read_text()
+    done = run("torques", kinematics, "--out", kinematics, "--force")
+    assert one_line_exit_2(done) and "is also an input" in done.stderr and kinematics.read_text() == original
+    done = run("validate", data, "--out", tmp_path / "x", "--resume", "--force")
+    assert one_line_exit_2(done) and "choose one" in done.stderr
+
+
+def _summary(out):
+    return list(csv.DictReader(open(out / "summary.csv")))
+
+
+def test_resume_recomputes_what_it_cannot_prove(tmp_path):
+    data = lab(tmp_path)
+    out = tmp_path / "out"
+    assert run("validate", data, "--out", out).returncode == 0
+    reference = (out / "subject1" / "simulated.csv").read_bytes()
+    assert "resumed" in run("validate", data, "--out", out, "--resume").stdout
+    # an edited result file
+    (out / "subject1" / "simulated.csv").write_text("time,index_mcp\n0,0\n")
+    done = run("validate", data, "--out", out, "--resume")
+    assert "resumed" not in done.stdout and (out / "subject1" / "simulated.csv").read_bytes() == reference
+    # an edited manifest
+    manifest = out / "subject1" / ".handdyn-done.json"
+    saved = json.loads(manifest.read_text())
+    saved["metrics"][0]["r"] = 0.12345
+    manifest.write_text(json.dumps(saved))
+    done = run("validate", data, "--out", out, "--resume")
+    assert "resumed" not in done.stdout and "0.123450" not in (out / "summary.csv").read_text()
+    # a malformed manifest
+    manifest.write_text("{not json")
+    done = run("validate", data, "--out", out, "--resume")
+    assert done.returncode == 0 and "Traceback" not in done.stderr and "resumed" not in done.stdout
+    # another model
+    urdf = tmp_path / "other.urdf"
+    urdf.write_text((ROOT / "urdf" / "right_hand.urdf").read_text().replace("<robot name=\"right_hand\">",
+                                                                           "<robot name=\"right_hand_copy\">"))
+    done = run("--urdf", urdf, "validate", data, "--out", out, "--resume")
+    assert done.returncode == 0 and "resumed" not in done.stdout
+
+
+def test_one_run_per_output_folder(tmp_path):
+    data = lab(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".handdyn-lock", "a+") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        handle.write("4242")
+        handle.flush()
+        done = run("validate", data, "--out", out)
+        assert one_line_exit_2(done) and "pid 4242" in done.stderr and str(out) in done.stderr
+    assert run("validate", data, "--out", out).returncode == 0
+
+
+def test_stale_recording_folders_are_removed(tmp_path):
+    data = lab(tmp_path, ("a.csv", "b.csv"))
+    out = tmp_path / "out"
+    assert run("validate", data, "--out", out).returncode == 0
+    (data / "b.csv").unlink()
+    done = run("validate", data, "--out", out, "--force")
+    assert done.returncode == 0 and not (out / "b").exists() and "no longer in" in done.stdout
+    assert [r["recording"] for r in _summary(out)] == ["a"] * 6

@@ -22,3 +22,10 @@ class InputError(HanddynError):
 
 class SimulationError(HanddynError):
     """A simulation produced non-finite values or diverged."""
+
+
+def printable(text: str) -> str:
+    """``text`` without control characters (a label's terminal escape sequences shown as ``?``)."""
+    import unicodedata
+
+    return "".join("?" if unicodedata.category(c) == "Cc" and c != "\t" else c for c in str(text))

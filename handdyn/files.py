@@ -131,3 +131,52 @@ def output_lock(folder: str | Path):
         fcntl.flock(handle, fcntl.LOCK_UN)
         handle.close()
         lock.unlink(missing_ok=True)
+
+
+def _limit(name: str, default: int) -> int:
+    try:
+        return int(os.environ.get(name, default))
+    except ValueError:
+        raise InputError(f"expected a whole number, got {os.environ[name]!r}", field=name) from None
+
+
+def max_input_bytes() -> int:
+    """Largest text input read [bytes]: HANDDYN_MAX_INPUT_MB (default 1024 MB)."""
+    return _limit("HANDDYN_MAX_INPUT_MB", 1024) * 1024 * 1024
+
+
+def max_rows() -> int:
+    """Most rows read from a CSV: HANDDYN_MAX_ROWS (default 2,000,000: 4.6 h at 120 Hz)."""
+    return _limit("HANDDYN_MAX_ROWS", 2_000_000)
+
+
+def check_input_size(path: str | Path) -> None:
+    """Refuse an input larger than :func:`max_input_bytes` before reading it."""
+    size = Path(path).stat().st_size
+    if size > max_input_bytes():
+        raise InputError(f"{size / 2**20:.0f} MB, more than the {max_input_bytes() / 2**20:.0f} MB handdyn reads "
+                         "(HANDDYN_MAX_INPUT_MB raises the limit)", path=str(path))
+
+
+def bounded_rows(reader, where: str):
+    """The rows of a csv.reader, at most :func:`max_rows` of them (an error beyond)."""
+    limit = max_rows()
+    rows = []
+    for row in reader:
+        rows.append(row)
+        if len(rows) > limit:
+            raise InputError(f"more than {limit} rows (HANDDYN_MAX_ROWS raises the limit)", path=where)
+    return rows
+
+
+def spreadsheet_safe(cell: str) -> str:
+    """A text cell that a spreadsheet will not run as a formula (``= + - @`` at its start): quoted
+    with a leading apostrophe, as OWASP advises. Numbers are left as they are."""
+    text = str(cell)
+    if text[:1] in ("=", "+", "-", "@", "\t", "\r"):
+        try:
+            float(text)
+            return text
+        except ValueError:
+            return "'" + text
+    return text

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from handdyn.errors import InputError
+from handdyn.files import bounded_rows, check_input_size
 
 #: Length unit names as files write them (case ignored) -> metres per unit.
 UNIT_SCALE = {
@@ -184,6 +185,7 @@ def read_recording(path: str | Path) -> Recording:
             f"not a recording: unknown suffix '{path.suffix}', expected one of {', '.join(RECORDING_SUFFIXES)}",
             path=where,
         )
+    check_input_size(path)
     reader = {"motive-csv": read_motive_csv, "c3d": read_c3d, "trc": read_trc, "qualisys-tsv": read_qualisys_tsv}[kind]
     recording = reader(path)
     if not recording.markers:
@@ -199,7 +201,7 @@ HEADER_LABELS = ("Type", "Name", "ID", "Parent")
 def _read_rows(path: Path) -> list[list[str]]:
     try:
         with path.open(newline="", encoding="utf-8-sig") as handle:
-            return list(csv.reader(handle))
+            return bounded_rows(csv.reader(handle), str(path))
     except UnicodeDecodeError:
         raise InputError("not a recording: not a text file", path=str(path)) from None
     except csv.Error as error:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import html
 from pathlib import Path
+from urllib.parse import quote
 
 from handdyn.files import atomic_write_text
 
@@ -30,12 +31,18 @@ def paragraph(text: str, css_class: str | None = None) -> str:
     return f"<p{cls}>{html.escape(text)}</p>"
 
 
+def relative_url(path: str) -> str:
+    """A file path beside the report as a relative URL: percent-encoded and starting ``./``, so
+    that a recording named ``javascript:...`` is a file, never a scheme."""
+    return "./" + quote(path, safe="/")
+
+
 def image(src: str, alt: str) -> str:
-    return f'<img src="{html.escape(src)}" alt="{html.escape(alt)}">'
+    return f'<img src="{html.escape(relative_url(src))}" alt="{html.escape(alt)}">'
 
 
 def link(href: str, text: str) -> str:
-    return f'<p><a href="{html.escape(href)}">{html.escape(text)}</a></p>'
+    return f'<p><a href="{html.escape(relative_url(href))}">{html.escape(text)}</a></p>'
 
 
 def write_report(path: str | Path, title: str, sections: list[tuple[str, list[str]]]) -> None:

@@ -16,7 +16,7 @@ from typing import Iterable
 import numpy as np
 
 from handdyn.errors import InputError
-from handdyn.files import atomic_output
+from handdyn.files import atomic_output, bounded_rows, check_input_size
 
 CSV_FLOAT_FORMAT = "{:.12g}"
 
@@ -100,9 +100,10 @@ def read_csv(
     where = str(path)
     if not path.is_file():
         raise InputError("no such file", path=where)
+    check_input_size(path)
     try:
         with path.open(newline="", encoding="utf-8-sig") as handle:
-            rows = list(csv.reader(handle))
+            rows = bounded_rows(csv.reader(handle), where)
     except UnicodeDecodeError:
         raise InputError("not a text CSV file (undecodable bytes)", path=where) from None
     except csv.Error as error:

@@ -4,16 +4,19 @@ traceback)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from handdyn.dynamics import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, min_samples_for
-from handdyn.errors import HanddynError, InputError
+from handdyn.errors import HanddynError, InputError, printable
 
 EXIT_BAD_INPUT = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a command killed by a closed pipe
 DEFAULT_PASSIVE = "default"
 
 
@@ -113,7 +116,11 @@ def cmd_torques(args) -> int:
     passive = _passive(hand, args.passive)
     passive_out = None
     if passive is not None:
-        passive_out = check_writable(args.passive_out or out.with_name(out.stem + "_passive" + out.suffix), args.force)
+        default_passive = out.with_name(out.stem + "_passive" + out.suffix)
+        if args.passive_out is None and default_passive.exists():
+            raise InputError("exists, and --force names only --out: pass --passive-out to say where the passive "
+                             "torques go", path=str(default_passive))
+        passive_out = check_writable(args.passive_out or default_passive, args.force)
         check_not_input(passive_out, [args.kinematics, out])
     kinematics = read_csv(args.kinematics, "rad", hand.joint_names, min_samples_for(args.derivatives))
     torques = inverse_dynamics(
@@ -268,10 +275,10 @@ def cmd_validate(args) -> int:
     print(f"validated {ok} of {len(run.results)} recordings; wrote {run.out}/ (open {run.out / 'report.html'})")
     for result in run.failed:
         if result.error is not None:
-            print(f"handdyn validate: error: {result.error}", file=sys.stderr)
+            print(printable(f"handdyn validate: error: {result.error}"), file=sys.stderr)
         else:
-            print(f"handdyn validate: implausible: {result.path}: {result.reason} (--accept-implausible to run it anyway)",
-                  file=sys.stderr)
+            print(printable(f"handdyn validate: implausible: {result.path}: {result.reason} "
+                            "(--accept-implausible to run it anyway)"), file=sys.stderr)
     return EXIT_BAD_INPUT if run.failed else 0
 
 
@@ -319,26 +326,27 @@ def cmd_inspect(args) -> int:
     from handdyn.recordings import read_recording
 
     summary = read_recording(args.recording).summary()
+    say = lambda line: print(printable(line))  # labels are the file's: no terminal escapes reach the terminal
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
-    print(f"{args.recording}: {summary['format']} (version {summary['version'] or '-'})")
-    print(f"  {summary['frames']} frames at {summary['frame_rate']:g} Hz from t = {summary['start_time_s']:.6g} s "
+    say(f"{args.recording}: {summary['format']} (version {summary['version'] or '-'})")
+    say(f"  {summary['frames']} frames at {summary['frame_rate']:g} Hz from t = {summary['start_time_s']:.6g} s "
           f"({summary['duration_s']:.6g} s), units {summary['units']}")
-    print(f"  {len(summary['markers'])} markers: {', '.join(summary['markers'])}")
+    say(f"  {len(summary['markers'])} markers: {', '.join(summary['markers'])}")
     gappy = {name: g for name, g in summary["marker_gaps"].items() if g["gaps"]}
     if gappy:
-        print(f"  gaps in {len(gappy)} markers (frames missing / gaps / longest): "
+        say(f"  gaps in {len(gappy)} markers (frames missing / gaps / longest): "
               + ", ".join(f"{name} {g['missing_frames']}/{g['gaps']}/{g['longest_gap']}" for name, g in gappy.items()))
     for name, body in summary["rigid_bodies"].items():
-        print(f"  rigid body {name}: rotation {body['rotation_type']} ({body['rotation_columns']} columns)")
+        say(f"  rigid body {name}: rotation {body['rotation_type']} ({body['rotation_columns']} columns)")
     for note in summary["notes"]:
-        print(f"  note: {note}")
+        say(f"  note: {note}")
     return 0
 
 
 def cmd_ik(args) -> int:
-    from handdyn.files import atomic_output, atomic_write_text, check_writable
+    from handdyn.files import atomic_output, atomic_write_text, check_writable, spreadsheet_safe
     from handdyn.ik import ik_from_recording
     from handdyn.markerset import resolve_mapping
     from pipelines.validation import load_config
@@ -381,7 +389,7 @@ def cmd_ik(args) -> int:
                             + tuple(f"{n}_error_m" for n in result.marker_names))
             for k, row in enumerate(zip(result.angles.time, result.rms_error, result.worst_marker, result.worst_error,
                                         result.iterations)):
-                writer.writerow([f"{row[0]:.6f}", f"{row[1]:.6g}", row[2], f"{row[3]:.6g}", int(row[4])]
+                writer.writerow([f"{row[0]:.6f}", f"{row[1]:.6g}", spreadsheet_safe(row[2]), f"{row[3]:.6g}", int(row[4])]
                                 + ["" if not np.isfinite(e) else f"{e:.6g}" for e in result.marker_errors[k]])
         from handdyn.plots import plot_marker_residuals, save_figure
 
@@ -665,10 +673,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except HanddynError as error:
-        print(f"handdyn {args.command}: error: {error}", file=sys.stderr)
+        print(f"handdyn {args.command}: error: {printable(error)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except BrokenPipeError:  # output piped into a pager or `head` that closed early
-        return 0
+    except MemoryError:
+        print(f"handdyn {args.command}: error: out of memory: the input is too large for this machine", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RecursionError:
+        print(f"handdyn {args.command}: error: the input is nested too deeply to read", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:  # output piped into `head` that closed early: the output is incomplete
+        with contextlib.suppress(OSError):
+            sys.stdout = open(os.devnull, "w")  # no second error when Python flushes stdout at exit
+        return EXIT_BROKEN_PIPE
     except OSError as error:
         print(f"handdyn {args.command}: error: {error.filename or ''}: {error.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -20,8 +20,10 @@ from handdyn.timeseries import TimeSeries
 def load_toml(name: str, path: str | Path | None = None) -> dict:
     """A pipeline's parameters: the packaged ``pipelines/NAME`` unless ``path`` is given.
 
-    A user's file holds what it changes: every field it has must be of the packaged one's kind,
-    and the fields it leaves out keep the packaged values.
+    A user's file holds what it changes, checked against the packaged one as a schema: an
+    unknown section or field, a value of another kind, a fraction where a count is expected, a
+    number that is not finite, a range whose ends are reversed, or a choice that is not one of
+    the choices is an error naming the field; the fields it leaves out keep the packaged values.
     """
     default = tomllib.loads(resources.files("pipelines").joinpath(name).read_text())
     if path is None:
@@ -33,8 +35,28 @@ def load_toml(name: str, path: str | Path | None = None) -> dict:
         raise InputError("no such file", path=str(path)) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise InputError(f"not valid TOML ({error})", path=str(path)) from None
+    except RecursionError:
+        raise InputError("not a parameter file: tables nested too deeply", path=str(path)) from None
     _check_like(config, default, str(path), "")
     return config
+
+
+#: Fields whose value is one of a few choices.
+CHOICES = {
+    "output.export": ("none", "opensim"),
+    "processing.method": ("plane", "ik"),
+    "processing.side": ("auto", "right", "left"),
+    "dynamics.start": ("expected", "rest"),
+    "dynamics.integrator": ("rk4", "adaptive"),
+    "dynamics.interpolation": ("akima", "linear"),
+    "dynamics.derivatives": ("spline", "central"),
+    "motionview.inertia": ("cylinder", "motionview"),
+    "motionview.start": ("rest", "expected"),
+}
+#: Tables whose entries a user may add to (each like the packaged entries).
+OPEN_TABLES = ("kinematics.readings", "plausibility.ranges_deg")
+#: Counts that must be at least this.
+MINIMUM = {"dynamics.substeps": 1, "processing.max_gap_frames": 0, "kinematics.samples": 10}
 
 
 def _kind(value) -> str:
@@ -49,19 +71,49 @@ def _kind(value) -> str:
     return "a table"
 
 
+def _check_number(value, default, where, field) -> None:
+    import math
+
+    if not math.isfinite(value):
+        raise InputError(f"expected a finite number, got {value!r}", path=where, field=field)
+    if isinstance(default, int) and not isinstance(default, bool) and not float(value).is_integer():
+        raise InputError(f"expected a whole number, got {value!r}", path=where, field=field)
+    if field in MINIMUM and value < MINIMUM[field]:
+        raise InputError(f"expected at least {MINIMUM[field]}, got {value!r}", path=where, field=field)
+
+
 def _check_like(config: dict, default: dict, where: str, prefix: str) -> None:
+    table = prefix[:-1]
+    unknown = [key for key in config if key not in default]
+    if unknown and table not in OPEN_TABLES:
+        raise InputError(f"unknown field, expected one of {', '.join(default)}", path=where, field=f"{prefix}{unknown[0]}")
+    template = next(iter(default.values()), None)
+    for key in unknown:  # a user's own entry of an open table: shaped like the packaged ones
+        default = dict(default, **{key: template})
     for key, value in default.items():
         field = f"{prefix}{key}"
         if key not in config:
             config[key] = value
             continue
-        if _kind(config[key]) != _kind(value):
-            raise InputError(f"expected {_kind(value)}, got {config[key]!r}", path=where, field=field)
+        given = config[key]
+        if _kind(given) != _kind(value):
+            raise InputError(f"expected {_kind(value)}, got {given!r}", path=where, field=field)
         if isinstance(value, dict):
-            _check_like(config[key], value, where, f"{field}.")
+            _check_like(given, value, where, f"{field}.")
+        elif _kind(value) == "a number":
+            _check_number(given, value, where, field)
         elif isinstance(value, list) and value and all(_kind(v) == "a number" for v in value):
-            if len(config[key]) != len(value) or any(_kind(v) != "a number" for v in config[key]):
-                raise InputError(f"expected {len(value)} numbers, got {config[key]!r}", path=where, field=field)
+            if len(given) != len(value) or any(_kind(v) != "a number" for v in given):
+                raise InputError(f"expected {len(value)} numbers, got {given!r}", path=where, field=field)
+            for v in given:
+                _check_number(v, 0.0, where, field)
+            if len(given) == 2 and (key.endswith(("range", "ratio")) or table == "plausibility.ranges_deg") \
+                    and not given[0] < given[1]:
+                raise InputError(f"expected [lower, upper] with lower < upper, got {given!r}", path=where, field=field)
+            if key == "barroso_mean_sd" and given[1] < 0:
+                raise InputError(f"expected [mean, SD] with SD >= 0, got {given!r}", path=where, field=field)
+        elif field in CHOICES and given not in CHOICES[field]:
+            raise InputError(f"expected one of {', '.join(CHOICES[field])}, got {given!r}", path=where, field=field)
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,9 @@ import numpy as np
 
 from handdyn.dynamics import joint_derivatives
 from handdyn.errors import HanddynError, InputError
-from handdyn.files import TEMP_PREFIX, atomic_output, atomic_write_text, claim_output_dir, inside, output_lock
+from handdyn.errors import printable
+from handdyn.files import (TEMP_PREFIX, atomic_output, atomic_write_text, claim_output_dir, inside, output_lock,
+                           spreadsheet_safe)
 from handdyn.hand import Hand
 from handdyn.ik import ik_from_recording
 from handdyn.scaling import subject_urdf
@@ -312,7 +314,7 @@ def write_measurement_files(measurement: Measurement, folder: Path) -> None:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(("marker", "start_frame", "frames", "method"))
         for fill in measurement.fills:
-            writer.writerow([fill.marker, f"{fill.start_frame:g}", fill.frames, fill.method])
+            writer.writerow([spreadsheet_safe(fill.marker), f"{fill.start_frame:g}", fill.frames, fill.method])
     with atomic_output(folder / "checks.csv") as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(("joint", "raw_min_rad", "raw_max_rad", "sign_ill_conditioned_fraction", "smoothing_rms_rad"))
@@ -330,7 +332,8 @@ def write_summary(results: list[RecordingResult], config: dict, path: Path) -> N
         writer.writerow(SUMMARY_COLUMNS)
         for r in results:
             if not r.ok:
-                writer.writerow([r.name, r.side, "", "", "", "", "", "", "", r.status, r.reason])
+                writer.writerow([spreadsheet_safe(r.name), r.side, "", "", "", "", "", "", "", r.status,
+                                 spreadsheet_safe(r.reason)])
                 continue
             tmc = r.tmc_pinch_rad
             # Without a measured TMC angle the model's thumb_tmc holds still: no Q1 to compare.
@@ -340,9 +343,8 @@ def write_summary(results: list[RecordingResult], config: dict, path: Path) -> N
             for joint in r.measured_joints:
                 m = by_joint[joint]
                 writer.writerow([
-                    r.name, r.side, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}", *tmc_cells,
-                    f"{m.limit_excess_rad:.6g}", r.status,
-                    r.reason if r.accepted else "",
+                    spreadsheet_safe(r.name), r.side, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}",
+                    *tmc_cells, f"{m.limit_excess_rad:.6g}", r.status, spreadsheet_safe(r.reason) if r.accepted else "",
                 ])
 
 
@@ -672,9 +674,27 @@ def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed as completed
 
-    with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_worker_init)
+    try:
         for future in completed([pool.submit(process_recording, task) for task in tasks]):
             yield future.result()
+    except BaseException:  # Ctrl-C, or the caller stopped: queued work is cancelled, workers stop now
+        processes = list((pool._processes or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.terminate()
+        raise
+    pool.shutdown()
+
+
+def _worker_init() -> None:
+    """A worker ignores Ctrl-C (its parent decides) and dies with its parent (Linux)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from handdyn.meshcat_server import _die_with_parent
+
+    _die_with_parent()
 
 
 def validate(
@@ -742,38 +762,48 @@ def _validate_locked(hand, data_dir, recordings, out, *, overwrite, markers, con
     jobs = jobs or os.cpu_count() or 1
     by_path = {}
     bar = tqdm(total=len(tasks), unit="recording", disable=None, file=sys.stderr, leave=False)
-    for k, result in enumerate(_run_tasks(tasks, jobs, scheduler), 1):
-        by_path[result.path] = result
-        bar.update()
-        if result.ok:
-            worst = max((m for m in result.metrics if m.joint in result.measured_joints),
-                        key=lambda m: m.endpoint_difference_percent)
-            how = "resumed (up to date)" if result.resumed else f"ok in {result.seconds:.2f} s, {result.side} hand"
-            tmc = (f"TMC in pinch {result.tmc_pinch_rad:.4f} rad" if "thumb_tmc" in result.measured_joints
-                   else "TMC not measured")
-            line = (f"[{k}/{len(tasks)}] {result.path.name}: {how}; r min "
-                    f"{min(m.r for m in result.metrics if m.joint in result.measured_joints):.4f}, end-point max "
-                    f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); {tmc}")
-            beyond = [m for m in result.metrics if m.limit_excess_rad > 0]
-            if beyond:
-                line += "; warning: beyond the joint limits: " + ", ".join(
-                    f"{m.joint} by {m.limit_excess_rad:.3f} rad" for m in beyond)
-            if result.accepted:
-                line += f"; IMPLAUSIBLE, accepted: {result.reason}"
-            if result.notes:
-                line += "; note: " + "; ".join(result.notes)
-        elif result.status == "implausible":
-            line = f"[{k}/{len(tasks)}] {result.path.name}: IMPLAUSIBLE ({result.side} hand): {result.reason}"
-        else:
-            line = f"[{k}/{len(tasks)}] {result.path.name}: FAILED: {result.error}"
-        bar.clear()
-        progress(line)
+    finished = 0
+    try:
+        for result in _run_tasks(tasks, jobs, scheduler):
+            finished += 1
+            by_path[result.path] = result
+            bar.update()
+            bar.clear()
+            progress(printable(_progress_line(result, finished, len(tasks))))
+    except KeyboardInterrupt:
+        bar.close()
+        progress(f"interrupted: {finished} of {len(tasks)} recordings finished (their results are complete); "
+                 "--resume goes on from there")
+        raise
     bar.close()
     run = ValidationRun(results=[by_path[path] for path in recordings], out=out)
     write_summary(run.results, config, out / "summary.csv")
     write_timings(run.results, out / "timings.csv")
     write_folder_report(run.results, config, out / "report.html")
     return run
+
+
+def _progress_line(result: RecordingResult, k: int, total: int) -> str:
+    """The one line a finished recording prints."""
+    if result.status == "implausible":
+        return f"[{k}/{total}] {result.path.name}: IMPLAUSIBLE ({result.side} hand): {result.reason}"
+    if not result.ok:
+        return f"[{k}/{total}] {result.path.name}: FAILED: {result.error}"
+    measured = [m for m in result.metrics if m.joint in result.measured_joints]
+    worst = max(measured, key=lambda m: m.endpoint_difference_percent)
+    how = "resumed (up to date)" if result.resumed else f"ok in {result.seconds:.2f} s, {result.side} hand"
+    tmc = (f"TMC in pinch {result.tmc_pinch_rad:.4f} rad" if "thumb_tmc" in result.measured_joints
+           else "TMC not measured")
+    line = (f"[{k}/{total}] {result.path.name}: {how}; r min {min(m.r for m in measured):.4f}, end-point max "
+            f"{worst.endpoint_difference_percent:.3g} % ({worst.joint}); {tmc}")
+    beyond = [m for m in result.metrics if m.limit_excess_rad > 0]
+    if beyond:
+        line += "; warning: beyond the joint limits: " + ", ".join(f"{m.joint} by {m.limit_excess_rad:.3f} rad" for m in beyond)
+    if result.accepted:
+        line += f"; IMPLAUSIBLE, accepted: {result.reason}"
+    if result.notes:
+        line += "; note: " + "; ".join(result.notes)
+    return line
 
 
 if __name__ == "__main__":  # pragma: no cover - use `handdyn validate`

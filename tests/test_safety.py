@@ -136,3 +136,99 @@ def test_stale_recording_folders_are_removed(tmp_path):
     done = run("validate", data, "--out", out, "--force")
     assert done.returncode == 0 and not (out / "b").exists() and "no longer in" in done.stdout
     assert [r["recording"] for r in _summary(out)] == ["a"] * 6
+
+
+def test_ctrl_c_cancels_queued_work_and_exits_130_at_once(tmp_path):
+    import signal
+    import time
+
+    import psutil
+
+    data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(8)))
+    process = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out",
+                                str(tmp_path / "out"), "--jobs", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, cwd=ROOT)
+    first = process.stdout.readline()
+    assert first.startswith("[1/8]"), first + process.stderr.read()
+    children = psutil.Process(process.pid).children(recursive=True)
+    process.send_signal(signal.SIGINT)
+    start = time.time()
+    out, err = process.communicate(timeout=30)
+    assert time.time() - start < 2.0 and process.returncode == 130
+    assert "interrupted: " in out and "--resume goes on" in out and "Traceback" not in err
+    time.sleep(0.5)
+    assert not [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+
+
+BAD_CONFIGS = {
+    "unknown field": ("[dynamics]\ngravty = true\n", "field 'dynamics.gravty': unknown field"),
+    "unknown section": ("[extras]\nx = 1\n", "field 'extras': unknown field"),
+    "a fraction as a count": ("[dynamics]\nsubsteps = 1.5\n", "field 'dynamics.substeps': expected a whole number"),
+    "a bogus choice": ("[output]\nexport = \"bogus\"\n", "field 'output.export': expected one of none, opensim"),
+    "NaN": ("[literature]\nbarroso_mean_sd = [nan, 0.07]\n", "expected a finite number"),
+    "a reversed range": ("[literature]\nleon_range = [1.0, -0.5]\n", "lower < upper"),
+    "deep tables": ("x = " + "[" * 3000 + "]" * 3000 + "\n", "nested too deeply"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CONFIGS))
+def test_configs_are_checked_against_the_schema(tmp_path, case):
+    text, message = BAD_CONFIGS[case]
+    (tmp_path / "bad.toml").write_text(text)
+    done = run("validate", lab(tmp_path), "--out", tmp_path / "out", "--config", tmp_path / "bad.toml")
+    assert one_line_exit_2(done) and message in done.stderr, done.stderr
+
+
+def test_negative_passive_parameters_are_refused(tmp_path):
+    text = (ROOT / "handdyn" / "data" / "passive.toml").read_text()
+    import re
+
+    bad = re.sub(r"damping = \[([^\]]*)\]", lambda m: "damping = [-1.0, -1.0, -1.0]", text, count=1)
+    (tmp_path / "passive.toml").write_text(bad)
+    kinematics = tmp_path / "kin.csv"
+    kinematics.write_text("time,index_mcp\n" + "".join(f"{k / 10},{k / 100}\n" for k in range(8)))
+    done = run("torques", kinematics, "--out", tmp_path / "t.csv", "--passive", tmp_path / "passive.toml")
+    assert one_line_exit_2(done) and "expected finite numbers >= 0" in done.stderr
+
+
+def test_inputs_are_bounded(tmp_path):
+    import os
+
+    data = lab(tmp_path)
+    env = dict(os.environ, HANDDYN_MAX_ROWS="100")
+    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "angles", str(data / "subject1.csv"), "--out",
+                           str(tmp_path / "a.csv")], capture_output=True, text=True, cwd=ROOT, env=env)
+    assert one_line_exit_2(done) and "more than 100 rows" in done.stderr
+    env = dict(os.environ, HANDDYN_MAX_INPUT_MB="0")
+    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "inspect", str(data / "subject1.csv")],
+                          capture_output=True, text=True, cwd=ROOT, env=env)
+    assert one_line_exit_2(done) and "HANDDYN_MAX_INPUT_MB" in done.stderr
+
+
+def test_names_cannot_inject_links_terminal_escapes_or_formulas(tmp_path):
+    data = lab(tmp_path, ("javascript:alert(1).csv", "=HYPERLINK(1).csv"))
+    done = run("validate", data, "--out", tmp_path / "out", "--jobs", "1")
+    assert done.returncode == 0, done.stderr
+    report = (tmp_path / "out" / "report.html").read_text()
+    assert 'href="javascript:' not in report and "./javascript%3Aalert%281%29/animation.html" in report
+    summary = (tmp_path / "out" / "summary.csv").read_text()
+    assert "\n'=HYPERLINK(1)," in summary
+    text = (DATA / "subject1.csv").read_text().replace("Hand:IE", "Hand:\x1b[2JIE")
+    (tmp_path / "escape.csv").write_text(text)
+    done = run("inspect", tmp_path / "escape.csv")
+    assert done.returncode == 0 and "\x1b" not in done.stdout and "Hand:?[2JIE" in done.stdout
+
+
+def test_a_broken_pipe_exits_non_zero():
+    done = subprocess.run(["bash", "-c", f"'{sys.executable}' -m pipelines.cli info | head -1; exit ${{PIPESTATUS[0]}}"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 141 and "Traceback" not in done.stderr
+
+
+def test_force_does_not_overwrite_a_passive_file_nobody_named(tmp_path):
+    kinematics = tmp_path / "kin.csv"
+    kinematics.write_text("time,index_mcp\n" + "".join(f"{k / 10},{k / 100}\n" for k in range(8)))
+    (tmp_path / "tau_passive.csv").write_text("mine\n")
+    done = run("torques", kinematics, "--out", tmp_path / "tau.csv", "--passive", "--force")
+    assert one_line_exit_2(done) and "--passive-out" in done.stderr
+    assert (tmp_path / "tau_passive.csv").read_text() == "mine\n"

@@ -48,7 +48,7 @@ def test_validate_the_sample_data(tmp_path):
         assert float(r["r"]) >= 0.999 and float(r["endpoint_difference_percent"]) <= 0.5, r
         assert r["tmc_in_leon_range"] == "True"
     report = (out / "report.html").read_text()
-    assert 'src="subject3/thumb.png"' in report and "0.9647" in report and "1.342" in report
+    assert 'src="./subject3/thumb.png"' in report and "0.9647" in report and "1.342" in report
 
 
 def test_a_bad_recording_does_not_stop_the_others(tmp_path):

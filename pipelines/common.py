@@ -57,6 +57,8 @@ CHOICES = {
 OPEN_TABLES = ("kinematics.readings", "plausibility.ranges_deg")
 #: Counts that must be at least this.
 MINIMUM = {"dynamics.substeps": 1, "processing.max_gap_frames": 0, "kinematics.samples": 10}
+#: ... and at most this (a step count that would allocate gigabytes is a typo).
+MAXIMUM = {"dynamics.substeps": 1000, "kinematics.samples": 1_000_000}
 
 
 def _kind(value) -> str:
@@ -80,6 +82,8 @@ def _check_number(value, default, where, field) -> None:
         raise InputError(f"expected a whole number, got {value!r}", path=where, field=field)
     if field in MINIMUM and value < MINIMUM[field]:
         raise InputError(f"expected at least {MINIMUM[field]}, got {value!r}", path=where, field=field)
+    if field in MAXIMUM and value > MAXIMUM[field]:
+        raise InputError(f"expected at most {MAXIMUM[field]}, got {value!r}", path=where, field=field)
 
 
 def _check_like(config: dict, default: dict, where: str, prefix: str) -> None:

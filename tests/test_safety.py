@@ -164,6 +164,7 @@ BAD_CONFIGS = {
     "unknown field": ("[dynamics]\ngravty = true\n", "field 'dynamics.gravty': unknown field"),
     "unknown section": ("[extras]\nx = 1\n", "field 'extras': unknown field"),
     "a fraction as a count": ("[dynamics]\nsubsteps = 1.5\n", "field 'dynamics.substeps': expected a whole number"),
+    "a count that would exhaust memory": ("[dynamics]\nsubsteps = 1000000000\n", "expected at most 1000"),
     "a bogus choice": ("[output]\nexport = \"bogus\"\n", "field 'output.export': expected one of none, opensim"),
     "NaN": ("[literature]\nbarroso_mean_sd = [nan, 0.07]\n", "expected a finite number"),
     "a reversed range": ("[literature]\nleon_range = [1.0, -0.5]\n", "lower < upper"),
@@ -183,12 +184,14 @@ def test_negative_passive_parameters_are_refused(tmp_path):
     text = (ROOT / "handdyn" / "data" / "passive.toml").read_text()
     import re
 
-    bad = re.sub(r"damping = \[([^\]]*)\]", lambda m: "damping = [-1.0, -1.0, -1.0]", text, count=1)
-    (tmp_path / "passive.toml").write_text(bad)
     kinematics = tmp_path / "kin.csv"
     kinematics.write_text("time,index_mcp\n" + "".join(f"{k / 10},{k / 100}\n" for k in range(8)))
-    done = run("torques", kinematics, "--out", tmp_path / "t.csv", "--passive", tmp_path / "passive.toml")
-    assert one_line_exit_2(done) and "expected finite numbers >= 0" in done.stderr
+    for key, values, message in (("damping", "[-1.0, -1.0, -1.0]", "expected finite numbers >= 0"),
+                                 ("stiffness", "[1e300, 1e300, 1e300]", "is beyond")):
+        bad = re.sub(key + r" = \[([^\]]*)\]", lambda m: f"{key} = {values}", text, count=1)
+        (tmp_path / "passive.toml").write_text(bad)
+        done = run("torques", kinematics, "--out", tmp_path / "t.csv", "--passive", tmp_path / "passive.toml")
+        assert one_line_exit_2(done) and message in done.stderr, done.stderr
 
 
 def test_inputs_are_bounded(tmp_path):
@@ -232,3 +235,35 @@ def test_force_does_not_overwrite_a_passive_file_nobody_named(tmp_path):
     done = run("torques", kinematics, "--out", tmp_path / "tau.csv", "--passive", "--force")
     assert one_line_exit_2(done) and "--passive-out" in done.stderr
     assert (tmp_path / "tau_passive.csv").read_text() == "mine\n"
+
+
+def test_two_concurrent_runs_into_one_folder_one_exits_2(tmp_path):
+    data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(6)))
+    out = tmp_path / "out"
+    first = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(out), "--jobs", "1"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    assert first.stdout.readline().startswith("[1/6]")
+    second = run("validate", data, "--out", out, "--force")
+    assert one_line_exit_2(second) and f"pid {first.pid}" in second.stderr
+    first.communicate(timeout=120)
+    assert first.returncode == 0 and len(_summary(out)) == 36
+
+
+def test_workers_die_with_a_killed_validate(tmp_path):
+    import time
+
+    import psutil
+
+    data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(8)))
+    process = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out",
+                                str(tmp_path / "out"), "--jobs", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, cwd=ROOT)
+    assert process.stdout.readline().startswith("[1/8]")
+    children = psutil.Process(process.pid).children(recursive=True)
+    assert children
+    process.kill()
+    process.wait(timeout=10)
+    deadline = time.time() + 5
+    while any(c.is_running() and c.status() != psutil.STATUS_ZOMBIE for c in children) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]

@@ -233,6 +233,25 @@ def _number(cell: str, where: str, what: str) -> float:
     return value
 
 
+def _numeric_table(rows: list[list[str]], width: int, first_line: int, where: str) -> tuple[np.ndarray, list[str]]:
+    """The data rows as numbers (blank cells NaN), ``width`` cells each; a last row cut off
+    mid-way (an export that stopped) is dropped with a note. ``first_line``: the file line of
+    ``rows[0]``, for the messages."""
+    notes = []
+    if len(rows) > 1 and len(rows[-1]) < width:
+        rows = rows[:-1]  # the frame is incomplete, not occluded
+        notes.append(f"dropped the truncated last row (fewer than the header's {width} cells)")
+    if not rows:
+        raise InputError("no frames after the header", path=where)
+    data = np.full((len(rows), width), np.nan)
+    for i, cells in enumerate(rows):
+        if len(cells) > width and any(c.strip() for c in cells[width:]):
+            raise InputError(f"line {first_line + i} has {len(cells)} cells, the header {width}", path=where)
+        for j in range(min(len(cells), width)):
+            data[i, j] = _number(cells[j], where, f"line {first_line + i}, column {j + 1}")
+    return data, notes
+
+
 def read_motive_csv(path: str | Path) -> Recording:
     """Read an OptiTrack Motive CSV export (Format Version 1.1, 1.21 to 1.25).
 
@@ -287,18 +306,8 @@ def read_motive_csv(path: str | Path) -> Recording:
     scale = _scale(units, where)
 
     body = [r for r in rows[frame_row + 1:] if any(c.strip() for c in r)]
-    notes = []
-    if len(body) > 1 and len(body[-1]) < width:
-        body.pop()  # an export cut off mid-row: the frame is incomplete, not occluded
-        notes.append(f"dropped the truncated last row (fewer than the header's {width} cells)")
-    if not body:
-        raise InputError("no frames after the header", path=where)
-    data = np.full((len(body), width), np.nan)
-    for i, r in enumerate(body):
-        if len(r) > width and any(c.strip() for c in r[width:]):
-            raise InputError(f"line {frame_row + 2 + i} has {len(r)} cells, the header {width}", path=where)
-        for j in range(min(len(r), width)):
-            data[i, j] = _number(r[j], where, f"line {frame_row + 2 + i}, column {j + 1}")
+    data, notes = _numeric_table(body, width, frame_row + 2, where)
+    body = body[:data.shape[0]]
     frames = data[:, 0]
     time = regular_time(data[:, 1], frames, frame_rate, time_resolution(r[1] for r in body if len(r) > 1),
                         where, "re-export the take from Motive with every frame, or fill the gap there")
@@ -423,22 +432,11 @@ def read_trc(path: str | Path) -> Recording:
     if len(set(names)) != len(names):
         duplicate = next(n for n in names if names.count(n) > 1)
         raise InputError(f"marker '{duplicate}' appears twice", path=where)
-    data_lines = [line for line in lines[5:] if line.strip()]
+    rows = [line.split("\t") for line in lines[5:] if line.strip()]
     width = 2 + 3 * len(names)
-    notes = []
-    if len(data_lines) > 1 and len(data_lines[-1].rstrip("\r\n").split("\t")) < width:
-        data_lines.pop()
-        notes.append(f"dropped the truncated last row (fewer than the header's {width} cells)")
-    if not data_lines:
-        raise InputError("no frames after the header", path=where)
-    data = np.full((len(data_lines), width), np.nan)
-    time_cells = []
-    for i, line in enumerate(data_lines):
-        cells = line.split("\t")
-        time_cells.append(cells[1] if len(cells) > 1 else "")
-        for j in range(min(len(cells), width)):
-            data[i, j] = _number(cells[j], where, f"line {6 + i}, column {j + 1}")
+    data, notes = _numeric_table(rows, width, 6, where)
     frames = data[:, 0]
+    time_cells = [cells[1] if len(cells) > 1 else "" for cells in rows[:data.shape[0]]]
     time = regular_time(data[:, 1], frames, frame_rate, time_resolution(time_cells), where,
                         "check DataRate in the header, or fill the missing frames before exporting the TRC")
     markers = {name: data[:, 2 + 3 * k: 5 + 3 * k] * scale for k, name in enumerate(names)}
@@ -492,20 +490,10 @@ def read_qualisys_tsv(path: str | Path) -> Recording:
         header = [c.strip().lower() for c in rows.pop(0)]
         lead = 2 if len(header) > 1 and header[1] == "time" else 1
     width = lead + 3 * len(names)
-    notes = []
-    if len(rows) > 1 and len(rows[-1]) < width:
-        rows.pop()
-        notes.append(f"dropped the truncated last row (fewer than {width} cells)")
-    if not rows:
-        raise InputError("no frames after the header", path=where)
+    data, notes = _numeric_table(rows, width, k + 1 + (lead > 0), where)
+    rows = rows[:data.shape[0]]
     if math.isfinite(declared) and int(declared) != len(rows):
         notes.append(f"NO_OF_FRAMES says {int(declared)}, the file has {len(rows)} frames")
-    data = np.full((len(rows), width), np.nan)
-    for i, cells in enumerate(rows):
-        if len(cells) > width and any(c.strip() for c in cells[width:]):
-            raise InputError(f"line {k + 1 + i + (lead > 0)} has {len(cells)} cells, expected {width}", path=where)
-        for j in range(min(len(cells), width)):
-            data[i, j] = _number(cells[j], where, f"line {k + 1 + i + (lead > 0)}, column {j + 1}")
     if lead:
         frames = data[:, 0]
     else:

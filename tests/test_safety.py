@@ -223,8 +223,16 @@ def test_names_cannot_inject_links_terminal_escapes_or_formulas(tmp_path):
 
 
 def test_a_broken_pipe_exits_non_zero():
-    done = subprocess.run(["bash", "-c", f"'{sys.executable}' -m pipelines.cli info | head -1; exit ${{PIPESTATUS[0]}}"],
-                          capture_output=True, text=True, cwd=ROOT)
+    """Its reader gone (``| head -1`` that has exited): the output is incomplete, the exit code says so."""
+    import os
+
+    read, write = os.pipe()
+    os.close(read)  # closed before handdyn writes: every write fails with EPIPE, deterministically
+    try:
+        done = subprocess.run([sys.executable, "-m", "pipelines.cli", "info"], stdout=write, stderr=subprocess.PIPE,
+                              text=True, cwd=ROOT)
+    finally:
+        os.close(write)
     assert done.returncode == 141 and "Traceback" not in done.stderr
 
 

@@ -7,15 +7,23 @@ then the signal is normalised to each joint's range, its minimum at the initial 
 maximum at the lateral pinch posture ("Inputs of the torque equations").
 
 How the flat segments and the sigmoid meet is left open by the text; verification.toml keeps
-three readings, and ``reading`` chooses one:
+four readings, and ``reading`` chooses one:
 
-- ``flat_ends`` (default): the logistic scaled so that it meets both flat segments without a
-  jump. It is the reading that agrees with every statement of the paper: "a sigmoid function with
-  horizontal beginning and end segments", Fig. 9's monotone S-curves, Fig. 10's hand reaching the
-  lateral pinch posture (the normalisation's end point), the 4300 points over 10.37 s, and
+- ``appended`` (default): the logistic of eq. 9 on the 4300-point, 10.37 s time vector, scaled
+  so that it meets flat segments at 0 and 1 without a jump, the 150-sample flat segments
+  appended before and after it at the same spacing (4600 samples over 11.09 s). It is the
+  reading that agrees with every statement of the paper: the time vector of 4300 points is the
+  sigmoid's, the two lines of 150 points "were appended to the start and end of the signal";
+  "a sigmoid function with horizontal beginning and end segments", Fig. 9's monotone S-curves,
+  Fig. 10's hand reaching the lateral pinch posture (the normalisation's end point), and
   end-point differences of a few % on every joint (a motion that ends at rest ends where its
-  torques took it; one that is still moving at the end would make the end-point metric a
-  measure of lag). Its amplitude (1.2) is immaterial: the scaling removes it.
+  torques took it; one still moving at the end would make the end-point metric a measure of
+  lag). Its amplitude (1.2) is immaterial: the scaling removes it. After the p = 0.99 spline it
+  starts at 0.0998 % of its peak velocity and is monotone to 7e-7 of each range.
+- ``flat_ends``: the same join on 4300 samples over 10.37 s in all, the flat segments replacing
+  the logistic's first and last 150 samples (as the MotionView file's print settings, 4300
+  points to 10.375 s, might suggest); the junctions sit where the logistic is steeper, so the
+  spline's ringing leaves it moving at 0.145 % of its peak velocity at t = 0.
 - ``literal``: 1.2 times the logistic between flat segments at 0 and 1, word for word; it
   overshoots the end level, so the smoothed signal peaks near 9.8 s and ends at 83 % of the way.
 - ``logistic``: the plain logistic over the whole 10.37 s, no flat segments; it starts moving.
@@ -397,10 +405,11 @@ def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False
             "difference of a few tenths of a percent that the end point of a chain coming to rest integrates "
             "twice ('its own torques' against 'MV inertias'). (4) The start: MotionView starts at rest, the "
             "smoothed signal moves at 0.15 % of its peak velocity at t = 0: even the model's own torques end "
-            "a few tenths of a percent off ('its own torques'). (5) Where the run ends: MotionView ran to "
-            "10.375 s (end_time; 4300 outputs at print_interval 10.375/4299 s); with flat ends the motion is at "
-            "rest by 10.37 s, so the extra 5 ms change nothing, but in the literal and logistic readings the "
-            "motion still moves at the end and the end point measures lag.")]),
+            "a few tenths of a percent off ('its own torques'). (5) Where the run ends: the MotionView file ran to "
+            "10.375 s (end_time; 4300 outputs at print_interval 10.375/4299 s); in the readings with flat ends the "
+            "motion is at rest well before its last sample, so the end point measures where the torques took it, "
+            "but in the literal and logistic readings the motion still moves at the end and the end point "
+            "measures lag.")]),
         ("Run", [paragraph(f"Reading: {reading}, {about}. Start {config['motionview']['start']}, integrator "
                            f"{config['motionview']['integrator']}, gravity "
                            f"{'on' if config['dynamics']['gravity'] else 'off'} (off in the MotionView file)."),

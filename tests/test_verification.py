@@ -37,10 +37,11 @@ def test_the_default_expected_motion_is_an_s_curve_from_rest_to_the_pinch(hand):
     pinch = hand.posture("lateral_pinch")
     q = expected.values
     velocity = np.gradient(q, expected.time, axis=0)
-    # Monotone up to the smoothing spline's ringing (1e-6 of the range), at rest at both ends up to
-    # the same ringing (0.15 % of the peak velocity at t = 0), and at the pinch posture at the end.
-    assert (np.diff(q, axis=0) >= -2e-6 * pinch).all()
-    assert (np.abs(velocity[0]) <= 0.0015 * np.abs(velocity).max(axis=0)).all()
+    # Monotone up to the smoothing spline's ringing (1e-6 of the range), at rest at t = 0 (below
+    # 0.1 % of the peak velocity), and at the pinch posture at the end.
+    assert expected.time.size == 4600 and expected.time[-1] == pytest.approx(4599 * 10.37 / 4299)
+    assert (np.diff(q, axis=0) >= -1e-6 * pinch).all()
+    assert (np.abs(velocity[0]) < 0.001 * np.abs(velocity).max(axis=0)).all()
     assert (np.abs(q[-1] - pinch) <= 1e-4 * pinch).all()
     assert (np.abs(q[0]) <= 1e-4 * pinch).all()
 

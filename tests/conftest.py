@@ -47,6 +47,7 @@ def screenshot(url: str, png: Path, tmp_path: Path, size=(1000, 700), budget_ms=
     """Open ``url`` in headless Chromium, let it run ``budget_ms`` of virtual time, save a PNG."""
     import subprocess
 
+    png.parent.mkdir(parents=True, exist_ok=True)
     done = subprocess.run(
         [chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp_path / 'chromium-profile'}",
          f"--window-size={size[0]},{size[1]}", f"--virtual-time-budget={budget_ms}", f"--screenshot={png}", url],

@@ -46,7 +46,8 @@ def test_offline_animation_of_the_verification_motion(hand, tmp_path):
     expected = expected_kinematics(hand, load_config()["kinematics"])
     viewer = HandViewer(hand)
     frames = viewer.animate(expected.time, expected)
-    assert frames == 312  # 10.37 s at 30 frames per second
+    # The default reading's 4600 samples at 10.37 / 4299 s: 11.09 s at 30 frames per second.
+    assert frames == int(4599 * 10.37 / 4299 * 30) + 1 == 333
     page = viewer.save_html(tmp_path / "verification.html")
     text = page.read_text()
     assert page.stat().st_size < 10 * MB

@@ -131,20 +131,16 @@ class Calibration:
         ratios = {name: length / params.segments[name].length for name, length in self.lengths.items()}
         for finger in FINGERS[1:]:  # the unobserved fingers take the index's proportions
             for level in ("proximal", "middle", "distal"):
-                ratios[f"{finger}_{level}"] = ratios[f"index_{level}"] * 1.0
-        segments = {}
-        for name, seg in params.segments.items():
-            r = ratios.get(name, self.scale)
-            segments[name] = replace(seg, length=seg.length * r, com=seg.com * r, diameter=seg.diameter * r,
-                                     mass=seg.mass * r**3)
-        points = params.motionview_points
-        wrist = 0.5 * (points["wrist_radial"] + points["wrist_ulnar"])
-        moved = {k: (v if k == "finger_axis_reference" else wrist + self.scale * (v - wrist)) for k, v in points.items()}
+                ratios[f"{finger}_{level}"] = ratios[f"index_{level}"]
+        from handdyn.scaling import apply_ratios
+
+        scaled = apply_ratios(params, ratios, self.scale)
+        moved = dict(scaled.motionview_points)
         to_mv = params.frame_axes.T * 1e3  # palm-frame metres -> MotionView millimetres
         for digit, (first, last) in {"index": ("index_mcp", "index_dip"), "thumb": ("thumb_tmc", "thumb_ip")}.items():
             for key in (first, last):  # moving both keeps the digit's direction
                 moved[key] = moved[key] + to_mv @ self.centre_shift[digit]
-        return replace(params, segments=segments, motionview_points=moved, source="calibrated")
+        return replace(scaled, motionview_points=moved, source="calibrated")
 
     def urdf(self, tmc_dofs: int = 1) -> str:
         """The subject's URDF (``tmc_dofs = 2``: with the flexing TMC of the ``tmc2`` model)."""

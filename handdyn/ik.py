@@ -227,10 +227,9 @@ def markers_in_palm(result: IKResult, measured: dict[str, np.ndarray], solver: "
         measured_palm = np.full((n, 3), np.nan)
         model_palm = np.empty((n, 3))
         out[name] = (measured_palm, model_palm)
-    q = pin.neutral(solver.model)
+    q = pin.neutral(solver.model)  # the palm at the origin: positions in the palm frame
     for k in range(n):
         base = pin.XYZQUATToSE3(np.concatenate([result.base[k, :3] / result.scale, result.base[k, 3:]]))
-        q[:7] = pin.SE3ToXYZQUAT(pin.SE3.Identity())
         q[7:] = result.angles.values[k]
         pin.framesForwardKinematics(solver.model, solver.data, q)
         inverse = base.inverse()

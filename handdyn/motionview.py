@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from handdyn.errors import InputError
+from handdyn.marker_angles import _unit
 
 URDF_NAME = "motionview_hand.urdf"
 TABLE_NAME = "motionview_hand.toml"
@@ -252,10 +253,6 @@ class Mdl:
 
 class _Incomplete(Exception):
     """An orientation statement with a blank reference (MotionView keeps the previous one)."""
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
 
 
 def _minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from handdyn.errors import InputError
+from handdyn.marker_angles import _unit
 from handdyn.recordings import Recording
 
 PACKAGED = ("paper", "skeleton", "dorsal")
@@ -300,8 +301,3 @@ class PointBuilder:
             return np.cross(self.direction(first), self.direction(second))
         raise InputError(f"'{reference}' is not a direction: expected [A, B] or {{ cross = [D1, D2] }}",
                          path=self.protocol.source)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return v / np.linalg.norm(v, axis=-1, keepdims=True)

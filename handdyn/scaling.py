@@ -80,21 +80,30 @@ def scale_parameters(params: HandParameters, lengths: dict[str, float], palm_mod
     if bad:
         name, ratio = next(iter(bad.items()))
         raise InputError(f"{name} measures {ratio:.2f} times the model's: the markers do not fit a hand")
-    segments = {
-        name: replace(seg, length=seg.length * ratios[name], com=seg.com * ratios[name],
-                      diameter=seg.diameter * ratios[name], mass=seg.mass * ratios[name] ** 3)
-        for name, seg in params.segments.items()
-    }
+    scaled = apply_ratios(params, ratios, palm)
+    segments = scaled.segments
     if body_mass is not None:
         if not body_mass > 0:
             raise InputError(f"body mass must be positive, got {body_mass} kg")
         factor = HAND_MASS_FRACTION * body_mass / sum(s.mass for s in segments.values())
         segments = {name: replace(seg, mass=seg.mass * factor) for name, seg in segments.items()}
+    ratios["palm"] = palm
+    return replace(scaled, segments=segments), ratios
+
+
+def apply_ratios(params: HandParameters, ratios: dict[str, float], palm: float) -> HandParameters:
+    """``params`` with each segment scaled by its ratio (``palm`` where it has none): length,
+    centre of mass and diameter times the ratio, mass times its cube; every MotionView point
+    scaled by ``palm`` about the wrist."""
+    segments = {}
+    for name, seg in params.segments.items():
+        r = ratios.get(name, palm)
+        segments[name] = replace(seg, length=seg.length * r, com=seg.com * r, diameter=seg.diameter * r,
+                                 mass=seg.mass * r**3)
     points = params.motionview_points
     wrist = 0.5 * (points["wrist_radial"] + points["wrist_ulnar"])
-    scaled_points = {k: (v if k == "finger_axis_reference" else wrist + palm * (v - wrist)) for k, v in points.items()}
-    ratios["palm"] = palm
-    return replace(params, segments=segments, motionview_points=scaled_points, source="scaled"), ratios
+    scaled = {k: (v if k == "finger_axis_reference" else wrist + palm * (v - wrist)) for k, v in points.items()}
+    return replace(params, segments=segments, motionview_points=scaled, source="scaled")
 
 
 def subject_urdf(path: str | Path, mapping: dict[str, str] | None = None, body_mass: float | None = None):

@@ -286,11 +286,9 @@ class HandViewer:
             residual = m - f
             length = np.linalg.norm(residual, axis=1)
             direction = np.divide(residual, length[:, None], out=np.tile(up, (length.size, 1)), where=length[:, None] > 1e-12)
-            turns = []
-            for d in direction:
-                axis = np.cross(up, d)
-                s_, c_ = np.linalg.norm(axis), float(up @ d)
-                turns.append(Rotation.from_rotvec(axis / s_ * np.arctan2(s_, c_)).as_quat() if s_ > 1e-12 else [0.0, 0.0, 0.0, 1.0])
+            from handdyn.motionview import _minimal_rotation
+
+            turns = [Rotation.from_matrix(_minimal_rotation(up, d)).as_quat() for d in direction]
             node = root["residual"][name]
             node.set_object(g.Cylinder(1.0, 0.3 * MARKER_RADIUS), g.MeshLambertMaterial(color=0x444444))
             clips[node.path] = AnimationClip(tracks={

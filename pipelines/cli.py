@@ -14,16 +14,11 @@ import numpy as np
 
 from handdyn.dynamics import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, min_samples_for
 from handdyn.errors import HanddynError, InputError, printable
+from handdyn.files import check_not_input
 
 EXIT_BAD_INPUT = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a command killed by a closed pipe
 DEFAULT_PASSIVE = "default"
-
-
-def check_not_input(output, inputs) -> None:
-    from handdyn.files import check_not_input as check
-
-    check(output, inputs)
 
 
 def _initial_state(hand, text: str | None, what: str) -> np.ndarray | None:

@@ -4,7 +4,7 @@ The hand model (:func:`load_hand`), inverse dynamics (:func:`inverse_dynamics`, 
 simulation (:func:`simulate`, ABA) over time series. SI units throughout: m, kg, s, rad, N m.
 """
 
-from handdyn.dynamics import SimulationResult, inverse_dynamics, simulate
+from handdyn.dynamics import SimulationResult, inverse_dynamics, simulate, simulate_many
 from handdyn.errors import HanddynError, InputError, SimulationError
 from handdyn.hand import Hand, load_hand
 from handdyn.parameters import DIGIT_JOINTS, DIGITS, JOINT_NAMES
@@ -24,4 +24,5 @@ __all__ = [
     "load_hand",
     "read_csv",
     "simulate",
+    "simulate_many",
 ]

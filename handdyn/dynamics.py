@@ -5,8 +5,8 @@ spline through the angle samples (quintic by default: derivative errors O(h^4) f
 or second-order central differences; the torques are Pinocchio's RNEA at every sample.
 
 Forward dynamics: Pinocchio's ABA with the torque input interpolated between its samples (Akima,
-as the paper's MotionView model does, or linear), integrated by fixed-step classical RK4 on the
-sample grid (optionally subdivided) or by SciPy's adaptive DOP853.
+as the paper's MotionView model does, or linear), integrated by classical RK4 with the step
+chosen for a tolerance (the default), by RK4 with a fixed step, or by SciPy's adaptive DOP853.
 """
 
 from __future__ import annotations
@@ -20,11 +20,13 @@ from scipy.interpolate import Akima1DInterpolator, make_interp_spline
 
 from handdyn.errors import InputError, SimulationError
 from handdyn.hand import Hand
+from handdyn.interpolation import Interpolant, quintic_hermite
 from handdyn.timeseries import TimeSeries, check_time
 
 DERIVATIVE_SCHEMES = ("spline", "central")
 INTERPOLATIONS = ("akima", "linear")
-INTEGRATORS = ("rk4", "adaptive")
+INTEGRATORS = ("auto", "rk4", "adaptive")
+DEFAULT_TOLERANCE = 1e-4  # [rad]: the automatic integrator's largest angle error
 SPLINE_DEGREE = 5
 # RNEA batches below this size run in one thread: thread start-up costs more than it saves.
 PARALLEL_MIN_BATCH = 2000
@@ -180,9 +182,13 @@ class SimulationResult:
     Attributes:
         q: Joint angles in [rad] at the output times.
         v: Joint velocities in [rad/s] at the output times.
-        evaluations: Number of forward-dynamics (ABA) evaluations used.
-        integrator: ``rk4`` or ``adaptive``.
+        evaluations: Number of forward-dynamics (ABA) evaluations used, all runs included.
+        integrator: ``auto``, ``rk4`` or ``adaptive``.
         interpolation: How the torque input was interpolated between samples.
+        steps: RK4 steps of the run returned (None for ``adaptive``).
+        error_estimate: ``auto`` only: the estimated largest angle error over the output, in
+            [rad] (Richardson: the run against a coarser one); None otherwise.
+        engine: Where the RK4 loop ran: ``native`` (the compiled handdyn-native) or ``python``.
     """
 
     q: TimeSeries
@@ -190,6 +196,9 @@ class SimulationResult:
     evaluations: int
     integrator: str
     interpolation: str
+    steps: int | None = None
+    error_estimate: float | None = None
+    engine: str = "python"
 
     @property
     def time(self) -> np.ndarray:
@@ -205,55 +214,68 @@ def torque_interpolant(time: np.ndarray, tau: np.ndarray, interpolation: str = "
     raise InputError(f"unknown interpolation '{interpolation}': expected one of {INTERPOLATIONS}")
 
 
-def _check_state(time: float, q: np.ndarray, v: np.ndarray, names) -> None:
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-        joint = names[int(np.flatnonzero(~(np.isfinite(q) & np.isfinite(v)))[0])]
-        raise SimulationError(
-            f"simulation diverged: {joint} is not finite at t = {time:g} s (torques too large, or a step too "
-            "coarse for stiff passive elements: try more substeps)"
-        )
+@dataclass(frozen=True)
+class _Knots:
+    """An RK4 run: the states at its step boundaries, and the accelerations there."""
+
+    time: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray | None
+
+    def at(self, time: np.ndarray):
+        """Angles and velocities at ``time``: the quintic Hermite through (q, v, a) at the knots,
+        O(h^6) between them, so the output is as accurate as the steps."""
+        angles = quintic_hermite(self.time, self.q, self.v, self.a)
+        return angles(time), angles(time, 1)
 
 
-def _hermite(edges, y, dy, time):
-    """Cubic Hermite interpolation of knots (edges, y, dy) at ``time`` (all inside [edges])."""
-    k = np.clip(np.searchsorted(edges, time, side="right") - 1, 0, edges.size - 2)
-    h = (edges[k + 1] - edges[k])[:, None]
-    s = (time[:, None] - edges[k][:, None]) / h
-    s2, s3 = s * s, s * s * s
-    return ((2 * s3 - 3 * s2 + 1) * y[k] + (s3 - 2 * s2 + s) * h * dy[k]
-            + (-2 * s3 + 3 * s2) * y[k + 1] + (s3 - s2) * h * dy[k + 1])
+def _raise_if_diverged(edges: np.ndarray, q_k: np.ndarray, v_k: np.ndarray, names) -> None:
+    """SimulationError naming the first knot, joint (and trial) where the state is not finite."""
+    finite = np.isfinite(q_k) & np.isfinite(v_k)
+    if finite.all():
+        return
+    bad = np.argwhere(~finite)[0]  # (knot, joint) or (knot, trial, joint): first in time
+    trial = f" in trial {bad[1]}" if bad.size == 3 else ""
+    raise SimulationError(
+        f"simulation diverged: {names[bad[-1]]} is not finite at t = {edges[bad[0]]:g} s{trial} (torques too "
+        "large, or a step too coarse for stiff passive elements: try more substeps, or the automatic integrator)"
+    )
 
 
-def _dynamics(model, data, passive):
-    """ABA, with the passive torques added to the input when there are any."""
-    if passive is None:
-        return lambda q, v, tau: pin.aba(model, data, q, v, tau)
-    return lambda q, v, tau: pin.aba(model, data, q, v, tau + passive.torque(q, v))
+def _python_aba(model, passive, batch: int, threads: int):
+    """ABA as a function of (q, v, tau), one state (nv,) or a batch (B, nv) (Pinocchio's
+    ``abaInParallel``); passive torques added to the input when there are any."""
+    if batch == 0:
+        data = model.createData()
+        aba = pin.aba
+        if passive is None:
+            return lambda q, v, tau: aba(model, data, q, v, tau)
+        return lambda q, v, tau: aba(model, data, q, v, tau + passive.torque(q, v))
+    pool = pin.ModelPool(model, threads)
+    out = np.empty((model.nv, batch), order="F")
+
+    def batched(q, v, tau):
+        if passive is not None:
+            tau = tau + passive.torque(q, v)
+        pin.abaInParallel(threads, pool, q.T, v.T, tau.T, out)
+        return out.T.copy()
+
+    return batched
 
 
-def _rk4(model, data, time, q0, v0, torque, substeps, stride, names, passive=None):
-    """Classical RK4: ``substeps`` equal steps per sample interval, or one step per ``stride``
-    sample intervals (the samples in between by cubic Hermite interpolation, O(h^4) like RK4)."""
-    if stride > 1:
-        knots = np.arange(0, time.size, stride)
-        if knots[-1] != time.size - 1:
-            knots = np.append(knots, time.size - 1)
-        edges = time[knots]
-    else:
-        edges = np.concatenate(
-            [np.linspace(time[k], time[k + 1], substeps + 1)[:-1] for k in range(time.size - 1)] + [time[-1:]]
-        )
+def _rk4_python(aba, edges, tau_edges, tau_mids, q0, v0, names, dense: bool):
+    """Classical RK4 across the step boundaries ``edges``, with the torques at the boundaries and
+    at the step midpoints given; the states and accelerations at the boundaries."""
     steps = edges.size - 1
     h_all = np.diff(edges)
-    tau_edges, tau_mids = torque(edges), torque(edges[:-1] + 0.5 * h_all)
-    q_edge, v_edge, a_edge = (np.empty((edges.size, q0.size)) for _ in range(3))
+    q_k, v_k, a_k = (np.empty((edges.size,) + q0.shape) for _ in range(3))
     q, v = q0.copy(), v0.copy()
-    aba = _dynamics(model, data, passive)
     for step in range(steps):
         h = h_all[step]
         half = 0.5 * h
         a1 = aba(q, v, tau_edges[step])
-        q_edge[step], v_edge[step], a_edge[step] = q, v, a1
+        q_k[step], v_k[step], a_k[step] = q, v, a1
         v2 = v + half * a1
         a2 = aba(q + half * v, v2, tau_mids[step])
         v3 = v + half * a2
@@ -262,26 +284,211 @@ def _rk4(model, data, time, q0, v0, torque, substeps, stride, names, passive=Non
         a4 = aba(q + h * v3, v4, tau_edges[step + 1])
         q = q + (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
         v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        if step % 256 == 255:  # NaN propagates: checking now and then catches divergence
-            _check_state(edges[step + 1], q, v, names)
-    _check_state(edges[-1], q, v, names)
-    q_edge[-1], v_edge[-1] = q, v
-    evaluations = 4 * steps
-    if stride == 1 and substeps == 1:
-        return q_edge, v_edge, evaluations
-    if stride == 1:
-        return q_edge[::substeps], v_edge[::substeps], evaluations
-    a_edge[-1] = aba(q, v, tau_edges[-1])
-    q_out, v_out = _hermite(edges, q_edge, v_edge, time), _hermite(edges, v_edge, a_edge, time)
-    q_out[knots], v_out[knots] = q_edge, v_edge  # exact at the steps
-    return q_out, v_out, evaluations + 1
+        # NaN propagates: checking now and then catches divergence (as handdyn_native does)
+        if step % 256 == 255 and not (np.isfinite(q).all() and np.isfinite(v).all()):
+            q_k[step + 1], v_k[step + 1] = q, v
+            _raise_if_diverged(edges[:step + 2], q_k[:step + 2], v_k[:step + 2], names)
+    q_k[-1], v_k[-1] = q, v
+    _raise_if_diverged(edges, q_k, v_k, names)
+    if dense:
+        a_k[-1] = aba(q, v, tau_edges[-1])
+    return q_k, v_k, a_k
 
 
-def _adaptive(model, data, time, q0, v0, torque, rtol, atol, names, passive=None):
+def native_available() -> bool:
+    """Whether the compiled RK4 loop (the ``handdyn-native`` package) is there and in use
+    (``HANDDYN_NATIVE=0`` turns it off)."""
+    return _native_module() is not None
+
+
+def _native_module():
+    if os.environ.get("HANDDYN_NATIVE", "1") == "0":
+        return None
+    try:
+        import handdyn_native
+    except ImportError:
+        return None
+    if getattr(handdyn_native, "PINOCCHIO_VERSION", None) != pin.__version__:
+        return None  # built against another Pinocchio: its model format may differ
+    return handdyn_native
+
+
+_ENGINES: dict[int, tuple] = {}
+
+
+def _native_engine(model):
+    """The compiled loop's copy of ``model`` (kept while the model lives)."""
+    native = _native_module()
+    if native is None:
+        return None
+    entry = _ENGINES.get(id(model))
+    if entry is None or entry[0] is not model:
+        entry = (model, native.Engine(model.saveToString()))
+        _ENGINES[id(model)] = entry
+    return entry[1]
+
+
+class _Dynamics:
+    """The forward dynamics an RK4 run steps through: ABA with the passive torques added, for one
+    trial (batch 0) or B trials; the loop runs compiled (handdyn_native) when available, else
+    in Python with the same arithmetic."""
+
+    def __init__(self, model, passive, batch: int, threads: int | None):
+        self.batch, self.passive = batch, passive
+        self.threads = max(1, min(max(batch, 1), (os.cpu_count() or 1) if threads is None else threads))
+        self.native = _native_engine(model)
+        self.engine = "native" if self.native is not None else "python"
+        self.aba = None if self.native is not None else _python_aba(model, passive, batch, self.threads)
+
+    def rk4(self, edges, tau_edges, tau_mids, q0, v0, names, dense: bool) -> _Knots:
+        if self.native is None:
+            return _Knots(edges, *_rk4_python(self.aba, edges, tau_edges, tau_mids, q0, v0, names, dense))
+        if self.passive is None:
+            self.native.clear_passive()
+        else:
+            p = self.passive
+            self.native.set_passive(p.damping, p.stiffness, p.rest, p.lower, p.upper, p.limit_moment, p.limit_width)
+        single = self.batch == 0
+        shaped = (lambda x: x[:, None]) if single else (lambda x: x)
+        q_k, v_k, a_k = self.native.rk4(
+            np.ascontiguousarray(edges), np.ascontiguousarray(shaped(tau_edges)),
+            np.ascontiguousarray(shaped(tau_mids)), np.ascontiguousarray(q0.reshape(-1, q0.shape[-1])),
+            np.ascontiguousarray(v0.reshape(-1, v0.shape[-1])), dense, self.threads)
+        if single:
+            q_k, v_k, a_k = q_k[:, 0], v_k[:, 0], a_k[:, 0]
+        _raise_if_diverged(edges, q_k, v_k, names)
+        return _Knots(edges, q_k, v_k, a_k)
+
+
+class _Input(Interpolant):
+    """The torque input of a simulation, evaluated once per run at the stage times it needs."""
+
+    def run(self, dynamics: _Dynamics, edges, q0, v0, names, dense=True, on_samples=None) -> _Knots:
+        mids = edges[:-1] + 0.5 * np.diff(edges)
+        tau_edges = self.y[on_samples] if on_samples is not None else self.at(edges)
+        return dynamics.rk4(edges, tau_edges, self.at(mids), q0, v0, names, dense)
+
+
+def _fixed_rk4(dynamics: _Dynamics, torque: _Input, q0, v0, substeps, stride, names):
+    """``substeps`` equal steps per sample interval, or one step per ``stride`` sample intervals."""
+    time = torque.x
+    if stride > 1:
+        knots = np.arange(0, time.size, stride)
+        if knots[-1] != time.size - 1:
+            knots = np.append(knots, time.size - 1)
+        run = torque.run(dynamics, time[knots], q0, v0, names, on_samples=knots)
+        q, v = run.at(time)
+        q[knots], v[knots] = run.q, run.v  # exact at the steps
+        return q, v, 4 * (knots.size - 1) + 1, knots.size - 1
+    if substeps == 1:
+        run = torque.run(dynamics, time, q0, v0, names, dense=False, on_samples=np.arange(time.size))
+        return run.q, run.v, 4 * (time.size - 1), time.size - 1
+    edges = np.concatenate(
+        [np.linspace(time[k], time[k + 1], substeps + 1)[:-1] for k in range(time.size - 1)] + [time[-1:]]
+    )
+    run = torque.run(dynamics, edges, q0, v0, names, dense=False)
+    return run.q[::substeps], run.v[::substeps], 4 * (edges.size - 1), edges.size - 1
+
+
+# The automatic RK4 takes its step count from a model of its error, then checks it by running
+# again at twice the step (Richardson: RK4's error scales as h^4, so the fine run's error is
+# about 1/15 of the runs' difference). The error it reports is the larger of the two estimates,
+# and it accepts a run whose estimate is within MARGIN of the tolerance: on coarse steps, before
+# the h^4 law holds, both estimates fall short of the true error (by up to 1.25x at 0.15 s steps
+# on the verification's signals, 2x at 0.2 s).
+MIN_STEPS = 8
+SAFETY = 1.1  # steps added to each prediction, a margin for the h^4 law
+MARGIN = 0.5
+STALLS = 2  # refinements in a row that fail to halve the estimate: the steps do not converge
+DIVERGENCES = 6  # runs that blow up, each at twice the steps of the last, before giving up
+MODEL_ITERATIONS = 4
+
+
+def _predicted_error(time: np.ndarray, a_grid: np.ndarray) -> float:
+    """RK4's angle error on a uniform grid predicted from the accelerations the torques cause
+    at its stage times (``a_grid``, every half step): per step, RK4 integrates the velocity
+    with Simpson's rule, whose error is h^5 |a^(4)| / 2880; the velocity errors add up over the
+    steps, and the angle error is at most the duration times the velocity error."""
+    duration = time[-1] - time[0]
+    steps = (a_grid.shape[0] - 1) // 2
+    half = duration / (2 * steps)
+    integral = np.abs(np.diff(a_grid, 4, axis=0)).sum(axis=0) / half**3  # ~ the integral of |a^(4)|
+    velocity_error = (2 * half) ** 4 / 2880.0 * integral
+    return float(duration * velocity_error.max())
+
+
+def _step_count(torque, inverse_inertia: np.ndarray, tolerance: float, max_steps: int):
+    """The uniform RK4 step count that the error model says meets ``tolerance``, the torques at
+    its stage times (every half step) and the predicted error."""
+    time = torque.x
+    goal = MARGIN * tolerance
+    steps = max(MIN_STEPS, (time.size - 1) // 8)
+    steps += steps % 2
+    for _ in range(MODEL_ITERATIONS):
+        tau_grid = torque.at(np.linspace(time[0], time[-1], 2 * steps + 1))
+        predicted = _predicted_error(time, tau_grid @ inverse_inertia.T)
+        wanted = int(np.ceil(steps * SAFETY * (predicted / goal) ** 0.25)) if predicted > 0 else MIN_STEPS
+        wanted = min(max_steps, max(MIN_STEPS, wanted))
+        wanted += wanted % 2  # the check runs at half the steps
+        if abs(wanted - steps) <= 0.1 * steps:
+            return steps, tau_grid, predicted
+        steps = wanted
+    tau_grid = torque.at(np.linspace(time[0], time[-1], 2 * steps + 1))
+    return steps, tau_grid, _predicted_error(time, tau_grid @ inverse_inertia.T)
+
+
+def _auto_rk4(dynamics: _Dynamics, torque, q0, v0, tolerance: float, names, max_steps: int, inverse_inertia):
+    """RK4 on a uniform grid with the fewest steps whose estimated error meets ``tolerance``."""
+    time = torque.x
+    steps, tau_grid, predicted = _step_count(torque, inverse_inertia, tolerance, max_steps)
+    evaluations, stalled, diverged, last_estimate = 0, 0, 0, np.inf
+    while True:
+        edges = np.linspace(time[0], time[-1], steps + 1)
+        try:
+            fine = dynamics.rk4(edges, tau_grid[::2], tau_grid[1::2], q0, v0, names, dense=True)
+            evaluations += 4 * steps + 1
+            coarse = dynamics.rk4(edges[::2], tau_grid[::4], tau_grid[2::4], q0, v0, names, dense=False)
+            evaluations += 2 * steps
+            richardson = float(np.abs(fine.q[::2] - coarse.q).max()) / 15.0
+        except SimulationError:
+            diverged += 1
+            if 2 * steps > max_steps or diverged >= DIVERGENCES:
+                raise
+            richardson = np.inf  # too coarse to stay finite
+        estimate = max(richardson, predicted)
+        if estimate <= MARGIN * tolerance:
+            q, v = fine.at(time)
+            return q, v, evaluations, steps, estimate
+        factor = 2.0 if not np.isfinite(estimate) else max(1.5, SAFETY * (estimate / (MARGIN * tolerance)) ** 0.25)
+        wanted = int(np.ceil(factor * steps))
+        wanted += wanted % 2
+        stalled = stalled + 1 if np.isfinite(estimate) and estimate > 0.5 * last_estimate else 0
+        if wanted > max_steps or stalled >= STALLS:
+            why = (f"within {max_steps} RK4 steps" if wanted > max_steps else
+                   f"as the steps shrink (the error estimate stays near {estimate:.2g} rad: a chaotic motion, or a "
+                   "torque input too rough for a fixed step)")
+            raise SimulationError(
+                f"the simulation did not reach the tolerance of {tolerance:g} rad {why}"
+                f" (estimated error {estimate:.2g} rad at {steps} steps): use the adaptive integrator, or a looser"
+                " tolerance"
+            )
+        last_estimate = estimate
+        steps = wanted
+        tau_grid = torque.at(np.linspace(time[0], time[-1], 2 * steps + 1))
+        predicted = _predicted_error(time, tau_grid @ inverse_inertia.T)
+
+
+def _inverse_inertia(model, q: np.ndarray) -> np.ndarray:
+    """M(q)^-1, for the error model: how strongly the torques accelerate the joints."""
+    mass = pin.crba(model, model.createData(), q)
+    return np.linalg.inv(np.triu(mass) + np.triu(mass, 1).T)  # CRBA fills the upper triangle
+
+
+def _adaptive(aba, time, tau, interpolation, q0, v0, rtol, atol, names):
     from scipy.integrate import solve_ivp  # imported here: it costs a command line 0.3 s to load
 
     nq = q0.size
-    aba = _dynamics(model, data, passive)
+    torque = torque_interpolant(time, tau, interpolation)
 
     def rhs(t, x):
         return np.concatenate([x[nq:], aba(x[:nq], x[nq:], torque(t))])
@@ -293,8 +500,28 @@ def _adaptive(model, data, time, q0, v0, torque, rtol, atol, names, passive=None
     if not solution.success or solution.y.shape[1] != time.size:
         raise SimulationError(f"adaptive integration failed: {solution.message}")
     q_out, v_out = solution.y[:nq].T, solution.y[nq:].T
-    _check_state(time[-1], q_out[-1], v_out[-1], names)
+    _raise_if_diverged(time[-1:], q_out[-1:], v_out[-1:], names)
     return q_out, v_out, int(solution.nfev)
+
+
+def _settings(integrator, interpolation, tolerance, substeps, stride, time):
+    if integrator not in INTEGRATORS:
+        raise InputError(f"unknown integrator '{integrator}': expected one of {INTEGRATORS}")
+    if interpolation not in INTERPOLATIONS:
+        raise InputError(f"unknown interpolation '{interpolation}': expected one of {INTERPOLATIONS}")
+    if integrator == "auto" and not (np.isfinite(tolerance) and tolerance > 0):
+        raise InputError(f"the tolerance must be a positive number of radians, got {tolerance}")
+    if int(substeps) < 1 or int(stride) < 1 or (int(substeps) > 1 and int(stride) > 1):
+        raise InputError(f"substeps ({substeps}) and stride ({stride}) must be positive integers, one of them 1")
+    if integrator != "rk4" and (int(substeps) > 1 or int(stride) > 1):
+        raise InputError(f"substeps and stride set the fixed RK4 step: they need integrator 'rk4', not '{integrator}'")
+    if interpolation == "akima" and time.size < 3:
+        interpolation = "linear"  # Akima needs three points; two define a line anyway
+    return interpolation
+
+
+def _initial(value, shape) -> np.ndarray:
+    return np.zeros(shape) if value is None else np.array(value, dtype=float).reshape(shape)
 
 
 def simulate(
@@ -305,13 +532,15 @@ def simulate(
     v0=None,
     *,
     gravity: bool | float = False,
-    integrator: str = "rk4",
+    integrator: str = "auto",
+    tolerance: float = DEFAULT_TOLERANCE,
     interpolation: str = "akima",
     substeps: int = 1,
     stride: int = 1,
     rtol: float = 1e-10,
     atol: float = 1e-12,
     passive=None,
+    max_steps: int | None = None,
 ) -> SimulationResult:
     """Forward dynamics: the motion that the joint torques tau(t) produce.
 
@@ -322,40 +551,108 @@ def simulate(
         q0: Initial angles in [rad] (default: q = 0, the initial pose).
         v0: Initial velocities in [rad/s] (default: rest).
         gravity: As in :func:`inverse_dynamics`; off by default (the paper).
-        integrator: ``rk4`` (fixed step: the sample interval / ``substeps``, or ``stride``
-            sample intervals) or ``adaptive`` (SciPy DOP853 with ``rtol`` and ``atol``).
+        integrator: ``auto`` (RK4 with the fewest uniform steps whose estimated angle error is
+            within ``tolerance``; the estimate is returned), ``rk4`` (fixed step: the sample
+            interval / ``substeps``, or ``stride`` sample intervals) or ``adaptive`` (SciPy
+            DOP853 with ``rtol`` and ``atol``).
+        tolerance: ``auto``: the largest angle error allowed over the output, in [rad].
         interpolation: Torque between samples: ``akima`` or ``linear``.
         passive: :class:`handdyn.passive.PassiveElements` added to the (active) torques.
+        max_steps: ``auto``: the most RK4 steps to try (default: 16 per sample interval, at
+            least 10,000).
 
     Returns:
-        A :class:`SimulationResult` with ``evaluations``, the number of ABA calls.
+        A :class:`SimulationResult` with ``evaluations``, the number of ABA calls, and for
+        ``auto`` the ``error_estimate``.
 
     Raises:
-        SimulationError: if the state stops being finite (names the joint and time).
+        SimulationError: if the state stops being finite (names the joint and time), or ``auto``
+            cannot meet the tolerance within ``max_steps``.
     """
     time = np.asarray(time, dtype=float)
     tau = _as_matrix(hand, tau, "torques")
     _check_samples(time, tau, "torques", 2)
+    interpolation = _settings(integrator, interpolation, tolerance, substeps, stride, time)
     nv = hand.model.nv
-    q0 = np.zeros(nv) if q0 is None else np.asarray(q0, dtype=float).reshape(nv)
-    v0 = np.zeros(nv) if v0 is None else np.asarray(v0, dtype=float).reshape(nv)
-    if interpolation == "akima" and time.size < 3:
-        interpolation = "linear"  # Akima needs three points; two define a line anyway
-    torque = torque_interpolant(time, tau, interpolation)
+    q0, v0 = _initial(q0, nv), _initial(v0, nv)
     model = hand.model_with_gravity(gravity)
-    data = model.createData()
-    if integrator == "rk4":
-        if int(substeps) < 1 or int(stride) < 1 or (int(substeps) > 1 and int(stride) > 1):
-            raise InputError(f"substeps ({substeps}) and stride ({stride}) must be positive integers, one of them 1")
-        q, v, evaluations = _rk4(model, data, time, q0, v0, torque, int(substeps), int(stride), hand.joint_names, passive)
-    elif integrator == "adaptive":
-        q, v, evaluations = _adaptive(model, data, time, q0, v0, torque, rtol, atol, hand.joint_names, passive)
+    names = hand.joint_names
+    steps = estimate = None
+    if integrator == "adaptive":
+        engine = "python"
+        aba = _python_aba(model, passive, 0, 1)
+        q, v, evaluations = _adaptive(aba, time, tau, interpolation, q0, v0, rtol, atol, names)
+    elif integrator == "rk4":
+        dynamics = _Dynamics(model, passive, 0, 1)
+        engine = dynamics.engine
+        q, v, evaluations, steps = _fixed_rk4(dynamics, _Input(time, tau, interpolation), q0, v0, int(substeps),
+                                              int(stride), names)
     else:
-        raise InputError(f"unknown integrator '{integrator}': expected one of {INTEGRATORS}")
+        limit = max_steps or max(10_000, 16 * (time.size - 1))
+        dynamics = _Dynamics(model, passive, 0, 1)
+        engine = dynamics.engine
+        q, v, evaluations, steps, estimate = _auto_rk4(dynamics, _Input(time, tau, interpolation), q0, v0, tolerance,
+                                                       names, limit, _inverse_inertia(model, q0))
     return SimulationResult(
-        q=TimeSeries(time, q, hand.joint_names, "rad"),
-        v=TimeSeries(time, v, hand.joint_names, "rad/s"),
+        q=TimeSeries(time, q, names, "rad"),
+        v=TimeSeries(time, v, names, "rad/s"),
         evaluations=evaluations,
         integrator=integrator,
         interpolation=interpolation,
+        steps=steps,
+        error_estimate=estimate,
+        engine=engine,
     )
+
+
+def simulate_many(
+    hand: Hand,
+    time,
+    tau,
+    q0=None,
+    v0=None,
+    *,
+    gravity: bool | float = False,
+    tolerance: float = DEFAULT_TOLERANCE,
+    interpolation: str = "akima",
+    passive=None,
+    threads: int | None = None,
+    max_steps: int | None = None,
+) -> list[SimulationResult]:
+    """Forward dynamics of B trials on one time grid, stepped together (cohorts, Monte Carlo).
+
+    Every stage evaluates the B trials' ABA at once in Pinocchio's ``abaInParallel`` on
+    ``threads`` threads (default: all cores). The step is chosen as by ``simulate``'s ``auto``
+    integrator, for the least accurate trial, so every trial meets ``tolerance``.
+
+    Args:
+        hand, time, gravity, tolerance, interpolation, passive, max_steps: As in :func:`simulate`.
+        tau: Torques in [N m], shape (B, N, nv) (or a list of B (N, nv) arrays or TimeSeries).
+        q0, v0: Initial angles [rad] and velocities [rad/s], shape (B, nv) or (nv,) for all
+            trials (default: zero).
+
+    Returns:
+        One :class:`SimulationResult` per trial (``evaluations`` counts per-trial ABA calls).
+    """
+    time = np.asarray(time, dtype=float)
+    trials = [_as_matrix(hand, trial, f"torques of trial {b}") for b, trial in enumerate(tau)]
+    if not trials:
+        raise InputError("simulate_many needs at least one trial")
+    for b, trial in enumerate(trials):
+        _check_samples(time, trial, f"torques of trial {b}", 2)
+    interpolation = _settings("auto", interpolation, tolerance, 1, 1, time)
+    batch, nv = len(trials), hand.model.nv
+    q0, v0 = (np.zeros((batch, nv)) if x is None else np.broadcast_to(np.asarray(x, dtype=float), (batch, nv)).copy()
+              for x in (q0, v0))
+    stacked = np.stack(trials, axis=1)  # (N, B, nv): time first, as the interpolation wants
+    dynamics = _Dynamics(hand.model_with_gravity(gravity), passive, batch, threads)
+    names = hand.joint_names
+    limit = max_steps or max(10_000, 16 * (time.size - 1))
+    inverse_inertia = _inverse_inertia(hand.model, q0[0])
+    q, v, evaluations, steps, estimate = _auto_rk4(dynamics, _Input(time, stacked, interpolation, batched=True), q0, v0, tolerance,
+                                                   names, limit, inverse_inertia)
+    return [
+        SimulationResult(TimeSeries(time, q[:, b], names, "rad"), TimeSeries(time, v[:, b], names, "rad/s"),
+                         evaluations, "auto", interpolation, steps, estimate, dynamics.engine)
+        for b in range(batch)
+    ]

@@ -184,15 +184,19 @@ def cmd_simulate(args) -> int:
     check_not_input(out, [args.torques])
     hand = _load_hand(args)
     torques = read_csv(args.torques, "N m", hand.joint_names, 2)
+    fixed_step = args.substeps != 1 or args.stride != 1
+    integrator = args.integrator or ("rk4" if fixed_step else "auto")  # a step given is a fixed step
     result = simulate(
         hand, torques.time, torques, _initial_state(hand, args.q0, "--q0"),
-        _initial_state(hand, args.v0, "--v0"), gravity=args.gravity, integrator=args.integrator,
-        interpolation=args.interpolation, substeps=args.substeps, stride=args.stride,
+        _initial_state(hand, args.v0, "--v0"), gravity=args.gravity, integrator=integrator,
+        tolerance=args.tolerance, interpolation=args.interpolation, substeps=args.substeps, stride=args.stride,
         passive=_passive(hand, args.passive),
     )
     result.q.write_csv(out)
+    accuracy = (f", {result.steps} RK4 steps, estimated error {result.error_estimate:.1e} rad"
+                if result.error_estimate is not None else "")
     print(
-        f"wrote {out}: {len(result.q)} samples, {result.integrator} integrator, "
+        f"wrote {out}: {len(result.q)} samples, {result.integrator} integrator{accuracy}, "
         f"{result.evaluations} dynamics evaluations"
     )
     return 0
@@ -545,10 +549,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="SIMULATED.csv", help="joint angles [rad]")
     p.add_argument("--q0", help="initial angles: posture name, 15 numbers [rad], or joint=value,... (default: 0)")
     p.add_argument("--v0", help="initial velocities [rad/s]: 15 numbers or joint=value,... (default: rest)")
-    p.add_argument("--integrator", choices=INTEGRATORS, default="rk4")
-    p.add_argument("--interpolation", choices=INTERPOLATIONS, default="akima")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 steps per torque sample interval")
-    p.add_argument("--stride", type=int, default=1, help="torque sample intervals per RK4 step (faster, coarser)")
+    p.add_argument("--integrator", choices=INTEGRATORS,
+                   help="auto: RK4 with the fewest steps that meet --tolerance (the default; rk4 if --stride or "
+                        "--substeps is given); rk4: a fixed step; adaptive: SciPy's DOP853")
+    p.add_argument("--tolerance", type=float, default=1e-4, metavar="RAD",
+                   help="auto: the largest angle error allowed, in rad (default: 1e-4)")
+    p.add_argument("--interpolation", choices=INTERPOLATIONS, default="akima",
+                   help="torque between samples (default: akima)")
+    p.add_argument("--substeps", type=int, default=1, help="rk4: steps per torque sample interval (default: 1)")
+    p.add_argument("--stride", type=int, default=1,
+                   help="rk4: torque sample intervals per step (faster, coarser; default: 1)")
     p.add_argument("--passive", nargs="?", const=DEFAULT_PASSIVE, metavar="FILE",
                    help="add passive joint elements (default parameters, or a TOML file) to the torques")
     p.add_argument("--gravity", action="store_true", help="gravity on (-9.81 m/s^2 along -z of the palm frame)")

@@ -30,11 +30,15 @@ def test_torques_then_simulate_returns_the_kinematics(tmp_path):
     assert done.returncode == 0, done.stderr
     done = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "sim.csv")
     assert done.returncode == 0, done.stderr
-    assert "dynamics evaluations" in done.stdout
+    assert "auto integrator" in done.stdout and "estimated error" in done.stdout
     sim = np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)
     header = (tmp_path / "sim.csv").read_text().splitlines()[0].split(",")
     assert header == ["time"] + JOINTS
-    assert np.abs(sim[:, 1:] - profile[:, None]).max() < 1e-6
+    assert np.abs(sim[:, 1:] - profile[:, None]).max() < 1e-4  # the default tolerance
+    done = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "fine.csv", "--tolerance", "1e-8")
+    assert done.returncode == 0, done.stderr
+    fine = np.loadtxt(tmp_path / "fine.csv", delimiter=",", skiprows=1)
+    assert np.abs(fine[:, 1:] - profile[:, None]).max() < 1e-7
 
 
 def test_a_subset_of_joints_is_accepted_and_the_rest_held_at_zero(tmp_path):

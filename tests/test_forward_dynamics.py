@@ -31,8 +31,8 @@ def test_simulating_rnea_torques_returns_the_trajectory(hand, integrator, interp
 def test_rk4_counts_four_evaluations_per_step(hand):
     t, q = smooth_motion(hand, n=101)
     tau = handdyn.inverse_dynamics(hand, t, q)
-    assert handdyn.simulate(hand, t, tau).evaluations == 4 * 100
-    assert handdyn.simulate(hand, t, tau, substeps=3).evaluations == 4 * 300
+    assert handdyn.simulate(hand, t, tau, integrator="rk4").evaluations == 4 * 100
+    assert handdyn.simulate(hand, t, tau, integrator="rk4", substeps=3).evaluations == 4 * 300
 
 
 def test_energy_is_conserved_without_torques_with_gravity(hand):
@@ -63,7 +63,7 @@ def test_constant_torque_on_a_single_joint_gives_the_closed_form_rotation(hand):
     q[:, 14] = 1e-5 * t**2 / (2 * inertia)
     held = handdyn.inverse_dynamics(hand, t, q)
     assert held.values[:, 14] == pytest.approx(1e-5, rel=1e-6)
-    result = handdyn.simulate(hand, t, held)
+    result = handdyn.simulate(hand, t, held, integrator="rk4")
     assert result.q.values[-1, 14] == pytest.approx(q[-1, 14], rel=1e-8)
     assert np.abs(result.q.values[:, :14]).max() < 1e-8  # the other joints stay at rest
 
@@ -75,7 +75,7 @@ def test_double_pendulum_of_example_robot_data_conserves_energy():
     data = model.createData()
     t = np.linspace(0.0, 2.0, 4001)
     q0 = np.array([1.0, -0.5])
-    result = handdyn.simulate(pendulum, t, np.zeros((t.size, 2)), q0, gravity=True, substeps=2)
+    result = handdyn.simulate(pendulum, t, np.zeros((t.size, 2)), q0, gravity=True, integrator="rk4", substeps=2)
     e = [pin.computeKineticEnergy(model, data, q, v) + pin.computePotentialEnergy(model, data, q)
          for q, v in zip(result.q.values, result.v.values)]
     assert np.ptp(e) < 1e-6 * abs(pin.computePotentialEnergy(model, data, q0) - pin.computePotentialEnergy(model, data, np.zeros(2)))
@@ -107,10 +107,10 @@ def test_bad_inputs_raise_input_errors(hand):
 def test_rk4_with_a_stride_steps_over_samples_and_interpolates_between(hand):
     t, q = smooth_motion(hand, n=2001)
     tau = handdyn.inverse_dynamics(hand, t, q)
-    fine = handdyn.simulate(hand, t, tau)
-    coarse = handdyn.simulate(hand, t, tau, stride=8)
+    fine = handdyn.simulate(hand, t, tau, integrator="rk4")
+    coarse = handdyn.simulate(hand, t, tau, integrator="rk4", stride=8)
     assert coarse.evaluations == 4 * 250 + 1
     assert np.abs(coarse.q.values - fine.q.values).max() < 1e-6
     assert np.abs(coarse.v.values - fine.v.values).max() < 1e-5
     with pytest.raises(handdyn.InputError, match="one of them 1"):
-        handdyn.simulate(hand, t, tau, stride=2, substeps=2)
+        handdyn.simulate(hand, t, tau, integrator="rk4", stride=2, substeps=2)

@@ -55,11 +55,11 @@ def test_energy_decays_with_damping_and_is_conserved_without(hand):
     v0 = np.full(15, 2.0)
     q0 = hand.posture("lateral_pinch") * 0.5
     springs = load_passive(hand)
-    damped = handdyn.simulate(hand, t, np.zeros((t.size, 15)), q0, v0, passive=springs)
+    damped = handdyn.simulate(hand, t, np.zeros((t.size, 15)), q0, v0, passive=springs, integrator="rk4")
     e = energy(hand, springs, damped.q.values, damped.v.values)
     assert np.all(np.diff(e) <= 1e-15 * e[0]) and e[-1] < 0.5 * e[0]
     undamped = PassiveElements(np.zeros(15), springs.stiffness, springs.rest, springs.lower - 10, springs.upper + 10, 0.0, 1.0)
-    free = handdyn.simulate(hand, t, np.zeros((t.size, 15)), q0, v0, passive=undamped)
+    free = handdyn.simulate(hand, t, np.zeros((t.size, 15)), q0, v0, passive=undamped, integrator="rk4")
     e = energy(hand, undamped, free.q.values, free.v.values)
     assert np.ptp(e) < 1e-7 * e[0]
 

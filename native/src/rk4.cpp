@@ -1,0 +1,191 @@
+// The RK4 loop of handdyn.simulate over Pinocchio's C++ ABA, for one trial or a batch.
+//
+// It performs exactly the arithmetic of the Python loop in handdyn/dynamics.py (_rk4_run), so
+// the two agree to rounding; the Python loop is the reference and the fallback. The torques at
+// every stage time come in precomputed: the interpolation stays in Python, done once per run.
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "pinocchio/multibody.hpp"
+#include "pinocchio/algorithm/aba.hpp"
+#include "pinocchio/serialization.hpp"
+
+namespace nb = nanobind;
+using Vector = Eigen::VectorXd;
+using Map = Eigen::Map<Eigen::VectorXd>;
+using ConstMap = Eigen::Map<const Eigen::VectorXd>;
+using Output3 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
+using Input1 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1>>;
+using Input2 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1>>;
+using Input3 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
+
+namespace {
+
+// handdyn.passive.PassiveElements.torque, term by term in the same order.
+struct Passive {
+  bool active = false;
+  Vector damping, stiffness, rest, lower, upper;
+  double limit_moment = 0.0, limit_width = 1.0;
+
+  void add(const Vector& q, const Vector& v, Vector& tau) const {
+    for (Eigen::Index j = 0; j < q.size(); ++j) {
+      const double below = std::max(lower[j] - q[j], 0.0);
+      const double above = std::max(q[j] - upper[j], 0.0);
+      const double limits = limit_moment * (std::expm1(below / limit_width) - std::expm1(above / limit_width));
+      tau[j] = tau[j] + ((-damping[j] * v[j] - stiffness[j] * (q[j] - rest[j])) + limits);
+    }
+  }
+};
+
+class Engine {
+ public:
+  explicit Engine(const std::string& archive) {
+    model_.loadFromString(archive);
+    nv_ = model_.nv;
+    if (model_.nq != model_.nv) throw std::invalid_argument("handdyn_native: nq != nv (only revolute-type joints)");
+  }
+
+  int nv() const { return static_cast<int>(nv_); }
+
+  void set_passive(Input1 damping, Input1 stiffness, Input1 rest, Input1 lower, Input1 upper,
+                   double limit_moment, double limit_width) {
+    auto vec = [this](const Input1& a) {
+      if (static_cast<Eigen::Index>(a.shape(0)) != nv_) throw std::invalid_argument("handdyn_native: passive parameters need nv values");
+      return Vector(ConstMap(a.data(), nv_));
+    };
+    passive_.damping = vec(damping);
+    passive_.stiffness = vec(stiffness);
+    passive_.rest = vec(rest);
+    passive_.lower = vec(lower);
+    passive_.upper = vec(upper);
+    passive_.limit_moment = limit_moment;
+    passive_.limit_width = limit_width;
+    passive_.active = true;
+  }
+
+  void clear_passive() { passive_.active = false; }
+
+  // edges (S+1); tau_edges (S+1, B, nv); tau_mids (S, B, nv); q0, v0 (B, nv).
+  // Returns the knots q, v (S+1, B, nv) and the accelerations a at them (the last one only
+  // when ``dense``). A trial that stops being finite is left NaN from there on.
+  nb::tuple rk4(Input1 edges, Input3 tau_edges, Input3 tau_mids, Input2 q0,
+                Input2 v0, bool dense, int threads) {
+    const size_t knots = edges.shape(0), batch = q0.shape(0), nv = static_cast<size_t>(nv_);
+    if (knots < 2 || tau_edges.shape(0) != knots || tau_mids.shape(0) != knots - 1 || tau_edges.shape(1) != batch ||
+        tau_mids.shape(1) != batch || tau_edges.shape(2) != nv || tau_mids.shape(2) != nv || q0.shape(1) != nv ||
+        v0.shape(0) != batch || v0.shape(1) != nv)
+      throw std::invalid_argument("handdyn_native.rk4: inconsistent array shapes");
+    const size_t size = knots * batch * nv;
+    double* q = new double[size];
+    double* v = new double[size];
+    double* a = new double[size];
+    {
+      nb::gil_scoped_release release;
+      const int workers = static_cast<int>(std::min<size_t>(std::max(1, threads), batch));
+      auto work = [&](int worker) {
+        pinocchio::Data data(model_);
+        for (size_t b = worker; b < batch; b += workers)
+          integrate(data, edges.data(), knots, tau_edges.data(), tau_mids.data(), q0.data() + b * nv,
+                    v0.data() + b * nv, b, batch, dense, q, v, a);
+      };
+      if (workers == 1) {
+        work(0);
+      } else {
+        std::vector<std::thread> pool;
+        for (int w = 0; w < workers; ++w) pool.emplace_back(work, w);
+        for (auto& t : pool) t.join();
+      }
+    }
+    auto own = [&](double* p) {
+      nb::capsule owner(p, [](void* x) noexcept { delete[] static_cast<double*>(x); });
+      return Output3(p, {knots, batch, nv}, owner);
+    };
+    return nb::make_tuple(own(q), own(v), own(a));
+  }
+
+ private:
+  void dynamics(pinocchio::Data& data, const Vector& q, const Vector& v, const double* tau, Vector& out,
+                Vector& scratch) const {
+    scratch = ConstMap(tau, nv_);
+    if (passive_.active) passive_.add(q, v, scratch);
+    out = pinocchio::aba(model_, data, q, v, scratch);
+  }
+
+  void integrate(pinocchio::Data& data, const double* edges, size_t knots, const double* tau_edges,
+                 const double* tau_mids, const double* q0, const double* v0, size_t b, size_t batch, bool dense,
+                 double* q_out, double* v_out, double* a_out) const {
+    const Eigen::Index nv = nv_;
+    const size_t stride = batch * nv;  // between consecutive knots of one trial
+    Vector q = ConstMap(q0, nv), v = ConstMap(v0, nv);
+    Vector a1(nv), a2(nv), a3(nv), a4(nv), v2(nv), v3(nv), v4(nv), scratch(nv), x(nv);
+    const size_t steps = knots - 1;
+    auto at = [&](double* base, size_t k) { return Map(base + k * stride + b * nv, nv); };
+    for (size_t step = 0; step < steps; ++step) {
+      const double h = edges[step + 1] - edges[step];
+      const double half = 0.5 * h;
+      const double* te = tau_edges + step * stride + b * nv;
+      const double* tm = tau_mids + step * stride + b * nv;
+      dynamics(data, q, v, te, a1, scratch);
+      at(q_out, step) = q;
+      at(v_out, step) = v;
+      at(a_out, step) = a1;
+      v2 = v + half * a1;
+      x = q + half * v;
+      dynamics(data, x, v2, tm, a2, scratch);
+      v3 = v + half * a2;
+      x = q + half * v2;
+      dynamics(data, x, v3, tm, a3, scratch);
+      v4 = v + h * a3;
+      x = q + h * v3;
+      dynamics(data, x, v4, te + stride, a4, scratch);
+      const double sixth = h / 6.0;
+      q = q + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4);
+      v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+      if (step % 256 == 255 && !(q.allFinite() && v.allFinite())) {  // diverged: the rest is NaN
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        for (size_t k = step + 1; k < knots; ++k) {
+          at(q_out, k).setConstant(nan);
+          at(v_out, k).setConstant(nan);
+          at(a_out, k).setConstant(nan);
+        }
+        return;
+      }
+    }
+    at(q_out, steps) = q;
+    at(v_out, steps) = v;
+    if (dense) {
+      dynamics(data, q, v, tau_edges + steps * stride + b * nv, a1, scratch);
+      at(a_out, steps) = a1;
+    } else {
+      at(a_out, steps).setConstant(std::numeric_limits<double>::quiet_NaN());
+    }
+  }
+
+  pinocchio::Model model_;
+  Eigen::Index nv_ = 0;
+  Passive passive_;
+};
+
+}  // namespace
+
+NB_MODULE(handdyn_native, m) {
+  m.doc() = "The RK4 loop of handdyn.simulate over Pinocchio's C++ ABA (handdyn falls back to Python without it).";
+  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  nb::class_<Engine>(m, "Engine")
+      .def(nb::init<const std::string&>(), nb::arg("archive"), "A model from pinocchio.Model.saveToString().")
+      .def_prop_ro("nv", &Engine::nv)
+      .def("set_passive", &Engine::set_passive, nb::arg("damping"), nb::arg("stiffness"), nb::arg("rest"),
+           nb::arg("lower"), nb::arg("upper"), nb::arg("limit_moment"), nb::arg("limit_width"))
+      .def("clear_passive", &Engine::clear_passive)
+      .def("rk4", &Engine::rk4, nb::arg("edges"), nb::arg("tau_edges"), nb::arg("tau_mids"), nb::arg("q0"),
+           nb::arg("v0"), nb::arg("dense"), nb::arg("threads") = 1,
+           "RK4 across the knots ``edges`` for B trials (trials split over ``threads`` threads); returns the "
+           "knots' q, v, a, each (S+1, B, nv).");
+}

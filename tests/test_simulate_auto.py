@@ -1,0 +1,146 @@
+"""The automatic integrator meets its tolerance against an independent reference (SciPy's
+DOP853 at rtol 1e-12), the fast interpolation equals SciPy's, the compiled RK4 loop equals the
+Python one, and simulate_many equals simulating trial by trial."""
+
+import numpy as np
+import pytest
+from scipy.interpolate import Akima1DInterpolator, BPoly
+
+import handdyn
+import handdyn.dynamics as dynamics
+from handdyn.dynamics import joint_derivatives
+from handdyn.interpolation import Interpolant, interpolate_at, quintic_hermite
+from handdyn.passive import load_passive
+from pipelines.verification import expected_kinematics, load_config
+
+
+def test_akima_equals_scipy_including_flat_and_degenerate_series():
+    rng = np.random.default_rng(1)
+    x = np.cumsum(rng.uniform(0.5, 1.5, 60))
+    y = rng.normal(size=(60, 4))
+    y[10:16, 0] = 1.0  # a plateau: Akima's weights vanish there
+    y[:, 1] = 3.0 * x  # a straight line: every weight vanishes
+    xq = np.concatenate([x[:3], np.sort(rng.uniform(x[0], x[-1], 400)), x[-1:]])
+    assert np.abs(interpolate_at(x, y, xq, "akima") - Akima1DInterpolator(x, y, axis=0)(xq)).max() < 1e-13
+    for n in (2, 3, 4, 5):
+        points = np.linspace(x[0], x[n - 1], 9)
+        expected = Akima1DInterpolator(x[:n], y[:n], axis=0)(points)
+        assert np.abs(interpolate_at(x[:n], y[:n], points, "akima") - expected).max() < 1e-13
+    linear = interpolate_at(x, y, xq, "linear")
+    assert np.abs(linear[:, 2] - np.interp(xq, x, y[:, 2])).max() < 1e-13
+
+
+def test_batched_akima_takes_each_series_as_scipy_would_alone():
+    rng = np.random.default_rng(2)
+    x = np.linspace(0.0, 1.0, 40)
+    trials = [rng.normal(size=(40, 3)) * scale for scale in (1.0, 1e-10, 1e6)]  # cutoffs differ
+    trials[1][5:12] = 0.0
+    xq = np.linspace(0.0, 1.0, 333)
+    batched = Interpolant(x, np.stack(trials, axis=1), "akima", batched=True).at(xq)
+    for b, trial in enumerate(trials):
+        expected = Akima1DInterpolator(x, trial, axis=0)(xq)
+        assert np.abs(batched[:, b] - expected).max() <= 1e-13 * np.abs(expected).max()
+
+
+def test_quintic_dense_output_equals_scipys_hermite():
+    rng = np.random.default_rng(3)
+    x = np.cumsum(rng.uniform(0.5, 1.5, 30))
+    y, dy, ddy = (rng.normal(size=(30, 2)) for _ in range(3))
+    xq = np.sort(rng.uniform(x[0], x[-1], 200))
+    reference = BPoly.from_derivatives(x, np.stack([y, dy, ddy], axis=1))
+    ours = quintic_hermite(x, y, dy, ddy)
+    assert np.abs(ours(xq) - reference(xq)).max() < 1e-12
+    assert np.abs(ours(xq, 1) - reference(xq, 1)).max() < 1e-11
+    assert np.abs(ours(x) - y).max() < 1e-13
+
+
+def verification_torques(hand, reading):
+    config = load_config()["kinematics"]
+    config["reading"] = reading
+    expected = expected_kinematics(hand, config)
+    t, q = expected.time, expected.values
+    return t, handdyn.inverse_dynamics(hand, t, q), q[0], joint_derivatives(t, q)[0][0]
+
+
+def reference(hand, t, tau, q0, v0, **kw):
+    return handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive", rtol=1e-12, atol=1e-14, **kw).q.values
+
+
+@pytest.mark.parametrize("reading", ["logistic", "appended"])
+@pytest.mark.parametrize("tolerance", [1e-3, 1e-4, 1e-6])
+def test_auto_meets_its_tolerance_and_estimates_its_error(hand, reading, tolerance):
+    t, tau, q0, v0 = verification_torques(hand, reading)
+    truth = reference(hand, t, tau, q0, v0)
+    result = handdyn.simulate(hand, t, tau, q0, v0, tolerance=tolerance)
+    error = np.abs(result.q.values - truth).max()
+    assert result.integrator == "auto" and result.error_estimate <= tolerance
+    assert error <= tolerance
+    assert result.error_estimate >= error / 10  # an estimate, not a bound that says nothing
+    assert result.steps < t.size / 3  # it steps over samples: the point of choosing the step
+
+
+def test_auto_with_stiff_passive_elements_meets_the_tolerance(hand):
+    t, tau, q0, v0 = verification_torques(hand, "logistic")
+    passive = load_passive(hand)
+    truth = reference(hand, t, tau, q0, v0, passive=passive)
+    result = handdyn.simulate(hand, t, tau, q0, v0, passive=passive)
+    assert np.abs(result.q.values - truth).max() <= 1e-4
+
+
+def test_auto_gives_up_in_one_line_when_the_motion_blows_up(hand):
+    t = np.linspace(0.0, 1.0, 11)
+    with pytest.raises(handdyn.SimulationError, match="diverged: .* at t ="):
+        handdyn.simulate(hand, t, np.full((t.size, 15), 1e300))
+    with pytest.raises(handdyn.InputError, match="need integrator 'rk4'"):
+        handdyn.simulate(hand, t, np.zeros((t.size, 15)), substeps=2)
+    with pytest.raises(handdyn.InputError, match="tolerance must be a positive"):
+        handdyn.simulate(hand, t, np.zeros((t.size, 15)), tolerance=0.0)
+
+
+@pytest.fixture
+def both_engines(monkeypatch):
+    def run(fn):
+        monkeypatch.setenv("HANDDYN_NATIVE", "0")
+        python = fn()
+        monkeypatch.setenv("HANDDYN_NATIVE", "1")
+        native = fn()
+        return python, native
+
+    return run
+
+
+def test_the_compiled_loop_is_installed_where_ci_says_so():
+    import os
+
+    if os.environ.get("HANDDYN_REQUIRE_NATIVE") == "1":
+        assert dynamics.native_available(), "handdyn-native is not importable (make install builds it)"
+
+
+@pytest.mark.skipif(not dynamics.native_available(), reason="handdyn-native is not installed")
+@pytest.mark.parametrize("case", ["auto", "rk4", "stride", "passive"])
+def test_compiled_and_python_loops_agree(hand, both_engines, case):
+    t, tau, q0, v0 = verification_torques(hand, "logistic")
+    options = {"auto": {}, "rk4": {"integrator": "rk4"}, "stride": {"integrator": "rk4", "stride": 16},
+               "passive": {"passive": load_passive(hand)}}[case]
+    python, native = both_engines(lambda: handdyn.simulate(hand, t, tau, q0, v0, **options))
+    assert (python.engine, native.engine) == ("python", "native")
+    assert python.steps == native.steps
+    assert np.abs(python.q.values - native.q.values).max() < 1e-12
+    assert np.abs(python.v.values - native.v.values).max() < 1e-10 * np.abs(python.v.values).max()
+
+
+def test_simulate_many_equals_trial_by_trial(hand, both_engines):
+    t, tau, q0, v0 = verification_torques(hand, "logistic")
+    scales = (0.8, 1.0, 1.3)
+    trials = [tau.values * s for s in scales]
+    starts = np.stack([q0 * s for s in scales])
+    for many in both_engines(lambda: handdyn.simulate_many(hand, t, trials, starts, v0)):
+        assert len(many) == 3 and len({r.steps for r in many}) == 1
+        for result, trial, start in zip(many, trials, starts):
+            truth = reference(hand, t, trial, start, v0)
+            assert np.abs(result.q.values - truth).max() <= 1e-4
+        alone = handdyn.simulate(hand, t, trials[2], starts[2], v0, integrator="rk4", stride=1)
+        assert np.abs(many[2].q.values - alone.q.values).max() < 1e-4
+    one = handdyn.simulate_many(hand, t, [trials[1]], starts[1], v0)[0]
+    single = handdyn.simulate(hand, t, trials[1], starts[1], v0)
+    assert one.steps == single.steps and np.abs(one.q.values - single.q.values).max() < 1e-12

@@ -23,11 +23,10 @@ from handdyn.hand import Hand
 from handdyn.interpolation import Interpolant, quintic_hermite
 from handdyn.timeseries import TimeSeries, check_time
 
-DERIVATIVE_SCHEMES = ("spline", "central")
-INTERPOLATIONS = ("akima", "linear")
-INTEGRATORS = ("auto", "rk4", "adaptive")
-DEFAULT_TOLERANCE = 1e-4  # [rad]: the automatic integrator's largest angle error
-SPLINE_DEGREE = 5
+from handdyn.options import (  # noqa: F401 (re-exported: the choices belong to these functions)
+    DEFAULT_TOLERANCE, DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, SPLINE_DEGREE, min_samples_for,
+)
+
 # RNEA batches below this size run in one thread: thread start-up costs more than it saves.
 PARALLEL_MIN_BATCH = 2000
 
@@ -55,10 +54,6 @@ def _check_samples(time: np.ndarray, values: np.ndarray, what: str, min_samples:
     if bad.size:
         i, j = bad[0]
         raise InputError(f"{what} is not finite at t = {time[i]:g} s (column {j})")
-
-
-def min_samples_for(scheme: str) -> int:
-    return SPLINE_DEGREE + 1 if scheme == "spline" else 4
 
 
 def joint_derivatives(time: np.ndarray, q: np.ndarray, scheme: str = "spline"):

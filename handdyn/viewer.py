@@ -20,6 +20,7 @@ import base64
 import contextlib
 import html
 import io
+import uuid
 from pathlib import Path
 
 import meshcat
@@ -70,14 +71,48 @@ def _pack(data) -> bytes:
     return msgpack.packb(data, default=_ext, use_single_float=True)
 
 
+def _uuids(data, found: list) -> None:
+    """Every value under a "uuid" key in a lowered meshcat command, in order of appearance."""
+    if isinstance(data, dict):
+        for key, value in data.items():
+            if key == "uuid" and isinstance(value, str):
+                found.append(value)
+            else:
+                _uuids(value, found)
+    elif isinstance(data, list):
+        for value in data:
+            _uuids(value, found)
+
+
+def _renamed(data, names: dict):
+    """``data`` with every string that is a known uuid replaced by its stable name."""
+    if isinstance(data, str):
+        return names.get(data, data)
+    if isinstance(data, dict):
+        return {key: _renamed(value, names) for key, value in data.items()}
+    if isinstance(data, list):
+        return [_renamed(value, names) for value in data]
+    return data
+
+
 class SceneRecorder:
-    """Stands in for meshcat's server: keeps the scene tree in memory and writes static HTML."""
+    """Stands in for meshcat's server: keeps the scene tree in memory and writes static HTML.
+
+    meshcat names geometries and materials by random UUIDs; the recorder renames them in the
+    order they arrive, so the same scene always gives the same page, byte for byte."""
 
     def __init__(self):
         self.tree = SceneTree()
+        self.names: dict[str, str] = {}
 
     def send(self, command) -> None:
         data = command.lower()
+        if data["type"] == "set_object":
+            found: list[str] = []
+            _uuids(data, found)
+            for value in found:
+                self.names.setdefault(value, str(uuid.UUID(int=len(self.names) + 1)))
+            data = _renamed(data, self.names)
         path = [p for p in data["path"].split("/") if p]
         packed = _pack(data)
         kind = data["type"]

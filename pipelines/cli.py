@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handdyn.dynamics import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, min_samples_for
+from handdyn.options import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, min_samples_for
 from handdyn.errors import HanddynError, InputError, printable
 from handdyn.files import check_not_input
 

@@ -35,6 +35,13 @@ def lab(tmp_path, copies):
     return data
 
 
+def every_result(folder):
+    """The bytes of every file a run writes but the ones that record when and how fast it ran
+    (timings.csv, the report's timing column, the manifests' seconds)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name not in ("timings.csv", "report.html") and not p.name.startswith(".")}
+
+
 def test_the_same_input_gives_byte_identical_results(hand, tmp_path):
     data = lab(tmp_path, 3)
     quiet = lambda line: None
@@ -42,6 +49,9 @@ def test_the_same_input_gives_byte_identical_results(hand, tmp_path):
     validate(hand, data, tmp_path / "b", jobs=2, progress=quiet)
     first = result_files(tmp_path / "a")
     assert len(first) == 3 * 8 + 1 and first == result_files(tmp_path / "b")
+    everything = every_result(tmp_path / "a")
+    assert {f"take0{k}/{n}" for k in range(3) for n in ("animation.html", "index.png", "thumb.png")} <= set(everything)
+    assert everything == every_result(tmp_path / "b")  # the animations too: meshcat's UUIDs are renamed
 
 
 def check_complete(folder):

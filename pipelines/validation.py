@@ -664,6 +664,7 @@ def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
         except (OSError, TimeoutError) as error:
             raise InputError(f"cannot reach the Dask scheduler at {scheduler} ({error})") from None
         with client:
+            _check_cluster_sees(client, tasks)
             futures = client.map(process_recording, tasks, pure=False)
             for future in as_completed(futures):
                 yield future.result()
@@ -685,6 +686,31 @@ def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
             process.terminate()
         raise
     pool.shutdown()
+
+
+def unseen_paths(expected: dict[str, int]) -> list[str]:
+    """The paths (file -> size in bytes, folder -> -1) that this machine does not see as given."""
+    unseen = []
+    for path, size in expected.items():
+        where = Path(path)
+        if not (where.is_dir() if size < 0 else where.is_file() and where.stat().st_size == size):
+            unseen.append(path)
+    return unseen
+
+
+def _check_cluster_sees(client, tasks: list[tuple]) -> None:
+    """Every Dask worker reads the recordings and writes the output folder at the paths the
+    client gives: the workers need the client's filesystem (shared, at the same paths)."""
+    expected = {task[1]: Path(task[1]).stat().st_size for task in tasks}
+    expected[tasks[0][4]] = -1
+    expected[tasks[0][0]] = Path(tasks[0][0]).stat().st_size
+    for worker, unseen in client.run(unseen_paths, expected).items():
+        if unseen:
+            raise InputError(
+                f"the Dask worker {worker} does not see {unseen[0]}"
+                + (f" (and {len(unseen) - 1} more)" if len(unseen) > 1 else "")
+                + ": the workers read the recordings and write the results at the client's paths, so they need "
+                "the same filesystem (a shared one, mounted at the same place)")
 
 
 def _worker_init() -> None:
@@ -757,16 +783,17 @@ def _validate_locked(hand, data_dir, recordings, out, *, overwrite, markers, con
         if value is not None:
             config["processing"][key] = value
     mapping = resolve_mapping(markers, data_dir, tuple(load_protocol(config["processing"]["protocol"]).markers))
-    urdf = str(hand.urdf_path)
-    tasks = [(urdf, str(path), config, mapping, str(out), resume, names[path]) for path in recordings]
+    # Absolute paths: a worker of a cluster runs in a directory of its own.
+    urdf, target = str(Path(hand.urdf_path).resolve()), str(out.resolve())
+    tasks = [(urdf, str(path.resolve()), config, mapping, target, resume, names[path]) for path in recordings]
     jobs = jobs or os.cpu_count() or 1
-    by_path = {}
+    by_name = {}
     bar = tqdm(total=len(tasks), unit="recording", disable=None, file=sys.stderr, leave=False)
     finished = 0
     try:
         for result in _run_tasks(tasks, jobs, scheduler):
             finished += 1
-            by_path[result.path] = result
+            by_name[result.name] = result
             bar.update()
             bar.clear()
             progress(printable(_progress_line(result, finished, len(tasks))))
@@ -776,7 +803,7 @@ def _validate_locked(hand, data_dir, recordings, out, *, overwrite, markers, con
                  "--resume goes on from there")
         raise
     bar.close()
-    run = ValidationRun(results=[by_path[path] for path in recordings], out=out)
+    run = ValidationRun(results=[replace(by_name[names[path]], path=path) for path in recordings], out=out)
     write_summary(run.results, config, out / "summary.csv")
     write_timings(run.results, out / "timings.csv")
     write_folder_report(run.results, config, out / "report.html")

@@ -84,10 +84,15 @@ def rnea_batch(
 ) -> np.ndarray:
     """RNEA torques for N samples (arrays of shape (N, nv)), in [N m], shape (N, nv).
 
-    Long batches run in Pinocchio's ``rneaInParallel`` on ``threads`` threads (default: all cores).
+    Long batches run on ``threads`` threads (default: all cores): in handdyn_native when it is
+    installed, else in Pinocchio's ``rneaInParallel``.
     """
     n = q.shape[0]
     threads = (os.cpu_count() or 1) if threads is None else threads
+    native = _native_engine(model)
+    if native is not None:
+        return native.rnea(np.ascontiguousarray(q), np.ascontiguousarray(v), np.ascontiguousarray(a),
+                           threads if n >= PARALLEL_MIN_BATCH else 1)
     if threads > 1 and n >= PARALLEL_MIN_BATCH:
         pool = pin.ModelPool(model, threads)
         tau = np.empty((model.nv, n), order="F")
@@ -414,19 +419,21 @@ def _predicted_error(time: np.ndarray, a_grid: np.ndarray) -> float:
 
 def _step_count(torque, inverse_inertia: np.ndarray, tolerance: float, max_steps: int):
     """The uniform RK4 step count that the error model says meets ``tolerance``, the torques at
-    its stage times (every half step) and the predicted error."""
+    its stage times (every half step) and the predicted error. The search reads the torques
+    linearly interpolated (cheap, and as good for a model); the count found, with its
+    interpolation."""
     time = torque.x
     goal = MARGIN * tolerance
     steps = max(MIN_STEPS, (time.size - 1) // 8)
     steps += steps % 2
     for _ in range(MODEL_ITERATIONS):
-        tau_grid = torque.at(np.linspace(time[0], time[-1], 2 * steps + 1))
-        predicted = _predicted_error(time, tau_grid @ inverse_inertia.T)
+        rough = torque.linear_at(np.linspace(time[0], time[-1], 2 * steps + 1))
+        predicted = _predicted_error(time, rough @ inverse_inertia.T)
         wanted = int(np.ceil(steps * SAFETY * (predicted / goal) ** 0.25)) if predicted > 0 else MIN_STEPS
         wanted = min(max_steps, max(MIN_STEPS, wanted))
         wanted += wanted % 2  # the check runs at half the steps
         if abs(wanted - steps) <= 0.1 * steps:
-            return steps, tau_grid, predicted
+            break
         steps = wanted
     tau_grid = torque.at(np.linspace(time[0], time[-1], 2 * steps + 1))
     return steps, tau_grid, _predicted_error(time, tau_grid @ inverse_inertia.T)

@@ -18,28 +18,55 @@ from scipy.interpolate import PPoly
 AKIMA_BREAK = 1e-9
 
 
-def akima_slopes(x: np.ndarray, y: np.ndarray, batched: bool = False) -> np.ndarray:
-    """Akima's derivative estimates at the samples (x (N,), y (N, ...)), as SciPy computes them;
-    ``batched``: y is (N, B, ...), B series each as SciPy would take it alone."""
-    if y.shape[0] == 2:
-        return np.broadcast_to((y[1] - y[0]) / (x[1] - x[0]), y.shape).copy()
-    dx = np.diff(x).reshape((-1,) + (1,) * (y.ndim - 1))
-    m = np.empty((x.size + 3,) + y.shape[1:])
-    m[2:-2] = np.diff(y, axis=0) / dx
-    m[1] = 2.0 * m[2] - m[3]
-    m[0] = 2.0 * m[1] - m[2]
-    m[-2] = 2.0 * m[-3] - m[-4]
-    m[-1] = 2.0 * m[-2] - m[-3]
+def _akima_secants(x: np.ndarray, y: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Akima's secant slopes m_j in SciPy's numbering: m_2 .. m_N are the N - 1 secants, m_0, m_1
+    and m_(N+1), m_(N+2) their linear extrapolations."""
+    n = x.size
+    inner = np.clip(j, 2, n)
+    step = (x[inner - 1] - x[inner - 2]).reshape(j.shape + (1,) * (y.ndim - 1))
+    m = (y[inner - 1] - y[inner - 2]) / step
+    first, second = (y[1] - y[0]) / (x[1] - x[0]), (y[2] - y[1]) / (x[2] - x[1])
+    last, before = (y[-1] - y[-2]) / (x[-1] - x[-2]), (y[-2] - y[-3]) / (x[-2] - x[-3])
+    for index, value in ((0, 3 * first - 2 * second), (1, 2 * first - second),
+                         (n + 1, 2 * last - before), (n + 2, 3 * last - 2 * before)):
+        m[j == index] = value
+    return m
+
+
+def _largest_weight(x: np.ndarray, y: np.ndarray, batched: bool):
+    """The largest Akima weight sum of the whole series (of each series, ``batched``): SciPy takes
+    a point as flat where its weights are below AKIMA_BREAK times this."""
+    m = np.diff(y, axis=0) / np.diff(x).reshape((-1,) + (1,) * (y.ndim - 1))
+    m = np.concatenate([(3 * m[0] - 2 * m[1])[None], (2 * m[0] - m[1])[None], m,
+                        (2 * m[-1] - m[-2])[None], (3 * m[-1] - 2 * m[-2])[None]])
     dm = np.abs(np.diff(m, axis=0))
-    f1, f2 = dm[2:], dm[:-2]
-    f12 = f1 + f2
+    return _series_max(dm[2:] + dm[:-2], batched)
+
+
+def _series_max(values: np.ndarray, batched: bool):
+    if not batched:
+        return values.max()
+    return values.max(axis=tuple(a for a in range(values.ndim) if a != 1), keepdims=True)
+
+
+def akima_slopes(x: np.ndarray, y: np.ndarray, at: np.ndarray | None = None, batched: bool = False,
+                 largest=None) -> np.ndarray:
+    """Akima's derivative estimates at the samples (x (N,), y (N, ...)) as SciPy computes them, at
+    the sample indices ``at`` (default: all); ``batched``: y is (N, B, ...), B series each as SciPy
+    would take it alone; ``largest``: what :func:`_largest_weight` returns, if known."""
+    at = np.arange(x.size) if at is None else np.asarray(at)
+    if y.shape[0] == 2:
+        return np.broadcast_to((y[1] - y[0]) / (x[1] - x[0]), (at.size,) + y.shape[1:]).copy()
+    m = _akima_secants(x, y, at[:, None] + np.arange(4))
+    m0, m1, m2, m3 = m[:, 0], m[:, 1], m[:, 2], m[:, 3]
+    f2 = np.abs(m1 - m0)
+    f12 = np.abs(m3 - m2) + f2
     with np.errstate(invalid="ignore", divide="ignore"):
-        slopes = m[1:-2] + (f2 / f12) * (m[2:-1] - m[1:-2])
-    # The cutoff is relative to the largest weight of the whole series, as in SciPy.
-    largest = f12.max(axis=tuple(a for a in range(f12.ndim) if a != 1), keepdims=True) if batched else f12.max()
+        slopes = m1 + (f2 / f12) * (m2 - m1)
+    largest = _largest_weight(x, y, batched) if largest is None else largest
     flat = f12 <= AKIMA_BREAK * largest
     if flat.any():
-        slopes[flat] = (0.5 * (m[3:] + m[:-3]))[flat]
+        slopes[flat] = (0.5 * (m0 + m3))[flat]
     return slopes
 
 
@@ -51,23 +78,33 @@ def _locate(x: np.ndarray, xq: np.ndarray):
 
 class Interpolant:
     """Samples y (N, ...) at times x, interpolated at any points: ``akima`` (SciPy's Akima, from
-    three samples) or ``linear``; ``batched``: y is (N, B, ...), B independent series."""
+    three samples) or ``linear``; ``batched``: y is (N, B, ...), B independent series. Only the
+    samples around the points asked for are read."""
 
     def __init__(self, x: np.ndarray, y: np.ndarray, method: str, batched: bool = False):
-        self.x, self.y, self.method = x, y, method
-        self._slopes = akima_slopes(x, y, batched) if method == "akima" and x.size >= 3 else None
+        self.x, self.y, self.method, self.batched = x, y, method, batched
+        self._akima = method == "akima" and x.size >= 3
+        self._largest = _largest_weight(x, y, batched) if self._akima else None
+
+    def linear_at(self, xq: np.ndarray) -> np.ndarray:
+        """The samples linearly interpolated at xq, whatever the method."""
+        k, h, d = _locate(self.x, xq)
+        s = (d / h).reshape((-1,) + (1,) * (self.y.ndim - 1))
+        return (1.0 - s) * self.y[k] + s * self.y[k + 1]
 
     def at(self, xq: np.ndarray) -> np.ndarray:
+        if not self._akima:
+            return self.linear_at(xq)
         k, h, d = _locate(self.x, xq)
         shape = (-1,) + (1,) * (self.y.ndim - 1)
         h, s = h.reshape(shape), (d / h).reshape(shape)
         y0, y1 = self.y[k], self.y[k + 1]
-        if self._slopes is None:
-            return (1.0 - s) * y0 + s * y1
+        needed, where = np.unique(np.concatenate([k, k + 1]), return_inverse=True)
+        slopes = akima_slopes(self.x, self.y, needed, self.batched, self._largest)
+        d0, d1 = slopes[where[:k.size]], slopes[where[k.size:]]
         s2 = s * s
         s3 = s2 * s
-        return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * self._slopes[k]
-                + (3 * s2 - 2 * s3) * y1 + (s3 - s2) * h * self._slopes[k + 1])
+        return (2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * d0 + (3 * s2 - 2 * s3) * y1 + (s3 - s2) * h * d1
 
 
 def interpolate_at(x: np.ndarray, y: np.ndarray, xq: np.ndarray, method: str) -> np.ndarray:

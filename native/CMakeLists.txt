@@ -32,6 +32,12 @@ target_include_directories(handdyn_native SYSTEM PRIVATE "${CMEEL_PREFIX}/includ
 target_compile_definitions(handdyn_native PRIVATE
   BOOST_MPL_LIMIT_LIST_SIZE=30 BOOST_MPL_LIMIT_VECTOR_SIZE=30 BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS
   BOOST_FUSION_INVOKE_MAX_ARITY=12)
+# Built where it runs (make install), so by default for this machine's instruction set: the
+# ABA is about a quarter faster with it. -DHANDDYN_MARCH=OFF builds a portable module.
+option(HANDDYN_MARCH "compile for the building machine's CPU (-march=native)" ON)
+if(HANDDYN_MARCH)
+  target_compile_options(handdyn_native PRIVATE -march=native)
+endif()
 find_library(BOOST_SERIALIZATION boost_serialization PATHS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH REQUIRED)
 target_link_libraries(handdyn_native PRIVATE "${BOOST_SERIALIZATION}")
 find_package(Threads REQUIRED)

@@ -675,6 +675,7 @@ def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed as completed
 
+    _before_fork()
     pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_worker_init)
     try:
         for future in completed([pool.submit(process_recording, task) for task in tasks]):
@@ -711,6 +712,21 @@ def _check_cluster_sees(client, tasks: list[tuple]) -> None:
                 + (f" (and {len(unseen) - 1} more)" if len(unseen) > 1 else "")
                 + ": the workers read the recordings and write the results at the client's paths, so they need "
                 "the same filesystem (a shared one, mounted at the same place)")
+
+
+def _before_fork() -> None:
+    """What every worker would do first, done once here so that the forked workers share it: the
+    fonts of the figures loaded, and the objects made so far frozen out of the garbage
+    collector's passes (which would also copy the shared memory into each worker)."""
+    import gc
+    import io
+
+    from handdyn.plots import Figure
+
+    figure = Figure(figsize=(2, 1))
+    figure.add_subplot().set_title("warm-up")
+    figure.savefig(io.BytesIO(), format="png")
+    gc.freeze()
 
 
 def _worker_init() -> None:

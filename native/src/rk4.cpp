@@ -1,7 +1,9 @@
-// The RK4 loop of handdyn.simulate over Pinocchio's C++ ABA, for one trial or a batch.
+// The RK4 loop of handdyn.simulate over Pinocchio's C++ ABA, for one trial or a batch, and
+// RNEA over a batch of samples for handdyn.inverse_dynamics.
 //
-// It performs exactly the arithmetic of the Python loop in handdyn/dynamics.py (_rk4_run), so
-// the two agree to rounding; the Python loop is the reference and the fallback. The torques at
+// It performs the arithmetic of the Python loop in handdyn/dynamics.py (_rk4_python) in the same
+// order, so the two agree to rounding (bit for bit unless the compiler fuses multiply-adds, as
+// -march=native allows); the Python loop is the reference and the fallback. The torques at
 // every stage time come in precomputed: the interpolation stays in Python, done once per run.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -15,12 +17,14 @@
 
 #include "pinocchio/multibody.hpp"
 #include "pinocchio/algorithm/aba.hpp"
+#include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/serialization.hpp"
 
 namespace nb = nanobind;
 using Vector = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 using ConstMap = Eigen::Map<const Eigen::VectorXd>;
+using Output2 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1>>;
 using Output3 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
 using Input1 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1>>;
 using Input2 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1>>;
@@ -71,6 +75,34 @@ class Engine {
   }
 
   void clear_passive() { passive_.active = false; }
+
+  // q, v, a (N, nv) -> RNEA torques (N, nv), the samples split over ``threads`` threads.
+  Output2 rnea(Input2 q, Input2 v, Input2 a, int threads) {
+    const size_t n = q.shape(0), nv = static_cast<size_t>(nv_);
+    if (q.shape(1) != nv || v.shape(0) != n || v.shape(1) != nv || a.shape(0) != n || a.shape(1) != nv)
+      throw std::invalid_argument("handdyn_native.rnea: q, v and a must all be (N, nv)");
+    double* tau = new double[n * nv];
+    {
+      nb::gil_scoped_release release;
+      const int workers = static_cast<int>(std::min<size_t>(std::max(1, threads), std::max<size_t>(n, 1)));
+      auto work = [&](int worker) {
+        pinocchio::Data data(model_);
+        const size_t begin = n * worker / workers, end = n * (worker + 1) / workers;
+        for (size_t k = begin; k < end; ++k)
+          Map(tau + k * nv, nv_) = pinocchio::rnea(model_, data, ConstMap(q.data() + k * nv, nv_),
+                                                   ConstMap(v.data() + k * nv, nv_), ConstMap(a.data() + k * nv, nv_));
+      };
+      if (workers == 1) {
+        work(0);
+      } else {
+        std::vector<std::thread> pool;
+        for (int w = 0; w < workers; ++w) pool.emplace_back(work, w);
+        for (auto& t : pool) t.join();
+      }
+    }
+    nb::capsule owner(tau, [](void* x) noexcept { delete[] static_cast<double*>(x); });
+    return Output2(tau, {n, nv}, owner);
+  }
 
   // edges (S+1); tau_edges (S+1, B, nv); tau_mids (S, B, nv); q0, v0 (B, nv).
   // Returns the knots q, v (S+1, B, nv) and the accelerations a at them (the last one only
@@ -184,6 +216,8 @@ NB_MODULE(handdyn_native, m) {
       .def("set_passive", &Engine::set_passive, nb::arg("damping"), nb::arg("stiffness"), nb::arg("rest"),
            nb::arg("lower"), nb::arg("upper"), nb::arg("limit_moment"), nb::arg("limit_width"))
       .def("clear_passive", &Engine::clear_passive)
+      .def("rnea", &Engine::rnea, nb::arg("q"), nb::arg("v"), nb::arg("a"), nb::arg("threads") = 1,
+           "RNEA torques for N samples (each (N, nv)) on up to ``threads`` threads.")
       .def("rk4", &Engine::rk4, nb::arg("edges"), nb::arg("tau_edges"), nb::arg("tau_mids"), nb::arg("q0"),
            nb::arg("v0"), nb::arg("dense"), nb::arg("threads") = 1,
            "RK4 across the knots ``edges`` for B trials (trials split over ``threads`` threads); returns the "

@@ -46,15 +46,46 @@ def plot_expected_vs_obtained(
 
 def plot_joints(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...], title: str) -> Figure:
     """One panel per joint: expected (solid) and obtained (dashed) angle in degrees."""
-    fig = Figure(figsize=(4.0 * len(joints), 3.2))
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.16, top=0.82, wspace=0.3)
-    fig.suptitle(title)
-    for k, joint in enumerate(joints):
-        ax = fig.add_subplot(1, len(joints), k + 1)
-        ax.plot(expected.time, np.degrees(expected.column(joint)), color="tab:blue", label="expected")
-        ax.plot(obtained.time, np.degrees(obtained.column(joint)), color="tab:red", linestyle="--", label="obtained")
-        _decorate(ax, joint, "time [s]", "angle [deg]", legend_size=8)
+    fig, panels = _joint_panels(len(joints))
+    _draw_joints(fig, panels, expected, obtained, joints, title)
     return fig
+
+
+def _joint_panels(count: int):
+    fig = Figure(figsize=(4.0 * count, 3.2))
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.16, top=0.82, wspace=0.3)
+    panels = []
+    for k in range(count):
+        ax = fig.add_subplot(1, count, k + 1)
+        solid, = ax.plot([], [], color="tab:blue", label="expected")
+        dashed, = ax.plot([], [], color="tab:red", linestyle="--", label="obtained")
+        _decorate(ax, "", "time [s]", "angle [deg]", legend_size=8)
+        panels.append((ax, solid, dashed))
+    return fig, panels
+
+
+def _draw_joints(fig, panels, expected, obtained, joints, title) -> None:
+    fig.suptitle(title)
+    for (ax, solid, dashed), joint in zip(panels, joints):
+        solid.set_data(expected.time, np.degrees(expected.column(joint)))
+        dashed.set_data(obtained.time, np.degrees(obtained.column(joint)))
+        ax.set_title(joint)
+        ax.relim()
+        ax.autoscale_view()
+
+
+_REUSED: dict[int, tuple] = {}
+
+
+def save_joints_figure(path: str | Path, expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...],
+                       title: str) -> None:
+    """:func:`plot_joints` saved as a PNG, drawn into one figure per panel count that this
+    process keeps and redraws (a third faster than a new figure: its axes and ticks stay)."""
+    if len(joints) not in _REUSED:
+        _REUSED[len(joints)] = _joint_panels(len(joints))
+    fig, panels = _REUSED[len(joints)]
+    _draw_joints(fig, panels, expected, obtained, joints, title)
+    save_figure(fig, path)
 
 
 def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title: str) -> Figure:

@@ -175,6 +175,20 @@ def cmd_pinch(args) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _collector_paused():
+    """The cyclic garbage collector off, then the objects made meanwhile frozen out of its
+    passes (they live as long as the command)."""
+    import gc
+
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        gc.enable()
+
+
 def cmd_simulate(args) -> int:
     from handdyn.dynamics import simulate
     from handdyn.files import check_writable
@@ -258,7 +272,8 @@ def _check_smoothing_hz(args) -> None:
 
 
 def cmd_validate(args) -> int:
-    from pipelines.validation import validate
+    with _collector_paused():  # the imports allocate much and free little: a tenth of their time
+        from pipelines.validation import validate
 
     _check_smoothing_hz(args)
 

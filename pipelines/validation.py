@@ -36,7 +36,7 @@ from handdyn.metrics import JointMetrics
 from handdyn.markerset import DEFAULT_MAX_GAP, resolve_mapping
 from handdyn.plausibility import Limits
 from handdyn.protocols import load_protocol
-from handdyn.plots import plot_joints, save_figure
+from handdyn.plots import save_joints_figure
 from handdyn.recordings import RECORDING_SUFFIXES, read_recording
 from handdyn.report import image, link, paragraph, table, write_report
 from handdyn.viewer import animation_html
@@ -276,20 +276,16 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
     write_dynamics_files(result.run, folder)
     run = result.run
     for digit in ("index", "thumb"):
-        save_figure(
-            plot_joints(
-                run.expected, run.simulation.q, hand.digits[digit],
-                f"{result.name}, {digit}: expected vs obtained (cf. the paper's Fig. {13 if digit == 'index' else 14})",
-            ),
-            folder / f"{digit}.png",
+        save_joints_figure(
+            folder / f"{digit}.png", run.expected, run.simulation.q, hand.digits[digit],
+            f"{result.name}, {digit}: expected vs obtained (cf. the paper's Fig. {13 if digit == 'index' else 14})",
         )
     animation_html(hand, run.expected.time, run.expected, folder / "animation.html", overlay=run.simulation.q,
                    title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
     if result.plane_angles is not None:
         result.plane_angles.write_csv(folder / "plane_angles.csv")
-        save_figure(plot_joints(result.plane_angles, result.angles, MEASURED_JOINTS,
-                                f"{result.name}: plane projection (blue) vs inverse kinematics (red)"),
-                    folder / "methods.png")
+        save_joints_figure(folder / "methods.png", result.plane_angles, result.angles, MEASURED_JOINTS,
+                           f"{result.name}: plane projection (blue) vs inverse kinematics (red)")
     if result.scaled_run is not None:
         atomic_write_text(folder / "scaled" / "subject.urdf", result.subject_urdf)
         write_dynamics_files(result.scaled_run, folder / "scaled")

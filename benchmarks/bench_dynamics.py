@@ -1,24 +1,28 @@
-"""handdyn against MuJoCo and a plain RK4 loop, on the paper's verification case and cohorts.
+"""handdyn against MuJoCo and plain loops: forward simulation, batches, inverse dynamics, the
+command line's wall times, the extensions and cohorts.
 
 Run on demand (not in CI): ``make bench`` or ``python benchmarks/bench_dynamics.py``. Prints
-tables and writes ``benchmarks/results/dynamics.json``. Every figure is the median of repeated
-runs in this one process (cohorts: one run each), on this machine, in the same run.
+tables and writes ``benchmarks/results/dynamics.json``. Every figure is the best of repeated runs
+in this one process (``--repeats``), every engine in the same run on the same machine: these
+machines are noisy, so the ratios carry over, not the absolute times.
 
-1. Forward simulation of the verification torques (15 DOF, 10.37 s, 4300 samples), each engine
-   at its coarsest setting whose end point is within 1e-4 rad of a reference solution (SciPy
-   DOP853 at rtol 1e-10): handdyn RK4 (step = ``stride`` sample intervals), handdyn adaptive
-   (DOP853, the loosest rtol), a plain Python RK4 loop over ``pinocchio.aba`` with the torque
-   interpolant called at every stage, and MuJoCo (the same URDF through ``MjSpec``: same masses
-   and inertias, a motor per joint, gravity and joint limits off; RK4 integrator; the torque
-   held at its step-midpoint value during each step, which favours MuJoCo).
-2. Inverse dynamics of the same 4300 samples: a Python loop over ``pinocchio.rnea``,
-   ``rneaInParallel``, the whole ``handdyn.inverse_dynamics`` (spline derivatives + RNEA), and
-   MuJoCo's ``mj_inverse`` in a loop.
-3. ``handdyn validate`` of one sample recording, by stage.
-5. The same forward simulation with passive joint elements, and inverse dynamics with a 10 N
-   pinch force and with passive elements (issue: what the extensions cost).
-4. A cohort of ``--trials`` recordings (the six sample recordings, cycled), computed without
-   writing files, on 1 and 2 worker processes: trials per second.
+1. Forward simulation of a smooth 15-joint torque input: the verification's torques with the
+   ``logistic`` reading (4300 samples over 10.37 s), against SciPy's DOP853 at rtol 1e-12.
+   handdyn at its defaults (``tolerance=1e-4``, compiled loop; and the pure-Python fallback),
+   handdyn at its best (fixed RK4 at the fewest steps reaching the defaults' accuracy), the
+   adaptive integrator, and MuJoCo through ``mujoco.rollout`` (the same URDF through MjSpec: a
+   motor per joint, gravity and limits off, RK4, the torque of each step's midpoint, computed
+   before the clock starts) at the fewest steps that reach 1e-4 rad and the defaults' accuracy.
+   The same for the default verification torques (``appended``: flat segments joined to the
+   logistic, rougher).
+2. Batches: ``simulate_many`` of 100 trials (torques scaled 0.8..1.2, starts scaled alike)
+   against ``mujoco.rollout`` of the same 100 on 2 threads at the steps that give every trial the
+   accuracy handdyn's worst trial has.
+3. Inverse dynamics of the 4300 samples.
+4. Wall times of the command line: ``handdyn --help`` and ``handdyn validate data/`` (six
+   recordings, everything written), each a fresh process.
+5. The extensions: passive elements in the simulation, a pinch force in the inverse dynamics.
+6. A cohort of ``--trials`` recordings computed without writing files, on 1 and 2 processes.
 """
 
 from __future__ import annotations
@@ -27,7 +31,9 @@ import argparse
 import json
 import os
 import platform
-import statistics
+import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -37,23 +43,23 @@ import numpy as np
 import pinocchio as pin
 
 import handdyn
-from handdyn.dynamics import joint_derivatives, rnea_batch, torque_interpolant
+from handdyn.dynamics import joint_derivatives, native_available, rnea_batch
+from handdyn.interpolation import interpolate_at
 from pipelines.verification import expected_kinematics, load_config
 
 ROOT = Path(__file__).resolve().parent.parent
-TOLERANCE = 1e-4  # [rad], end-point error against the reference
-STRIDES = (32, 24, 16, 12, 10, 8, 6, 4, 2, 1)
-RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+TOLERANCE = 1e-4  # [rad]
 
 
-def median_seconds(fn, repeats: int) -> float:
+def best_seconds(fn, repeats: int) -> float:
+    """The fastest of ``repeats`` timed runs after one warm-up (noise only ever adds time)."""
     fn()
     samples = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
         samples.append(time.perf_counter() - start)
-    return statistics.median(samples)
+    return min(samples)
 
 
 def mujoco_model(hand):
@@ -75,171 +81,231 @@ def mujoco_model(hand):
     return model, order, actuators
 
 
-def plain_rk4(model, time_, tau_samples, q0, v0, stride):
-    """What a user would write: RK4 over pinocchio.aba, the interpolant called at every stage."""
-    data = model.createData()
-    torque = torque_interpolant(time_, tau_samples)
-    edges = time_[::stride] if (time_.size - 1) % stride == 0 else np.append(time_[::stride], time_[-1])
-    q, v = q0.copy(), v0.copy()
-    for t0, t1 in zip(edges[:-1], edges[1:]):
-        h = t1 - t0
-        k1v = pin.aba(model, data, q, v, torque(t0))
-        k2v = pin.aba(model, data, q + h / 2 * v, v + h / 2 * k1v, torque(t0 + h / 2))
-        k3v = pin.aba(model, data, q + h / 2 * (v + h / 2 * k1v), v + h / 2 * k2v, torque(t0 + h / 2))
-        k4v = pin.aba(model, data, q + h * (v + h / 2 * k2v), v + h * k3v, torque(t1))
-        q, v = (q + h / 6 * (v + 2 * (v + h / 2 * k1v) + 2 * (v + h / 2 * k2v) + (v + h * k3v)),
-                v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
-    return q, 4 * (edges.size - 1)
+class MujocoRollout:
+    """B trials through ``mujoco.rollout`` with the torque of each step's midpoint."""
 
-
-def mujoco_simulate(mj, time_, tau_samples, q0, v0, stride):
-    import mujoco
-
-    model, order, actuators = mj
-    data = mujoco.MjData(model)
-    torque = torque_interpolant(time_, tau_samples)
-    dt = (time_[-1] - time_[0]) / (time_.size - 1) * stride
-    steps = int(round((time_[-1] - time_[0]) / dt))
-    model.opt.timestep = dt
-    mids = torque(time_[0] + (np.arange(steps) + 0.5) * dt)
-    data.qpos[order], data.qvel[order] = q0, v0
-    ctrl = np.zeros(model.nu)
-    for k in range(steps):
-        ctrl[actuators] = mids[k]
-        data.ctrl[:] = ctrl
-        mujoco.mj_step(model, data)
-    return data.qpos[order].copy(), 4 * steps
-
-
-def forward_table(hand, t, q, tau, repeats, mj):
-    v0 = joint_derivatives(t, q)[0][0]
-    reference = handdyn.simulate(hand, t, tau, q[0], v0, integrator="adaptive", rtol=1e-10, atol=1e-12).q.values[-1]
-    model = hand.model_with_gravity(False)
-    rows = []
-
-    def coarsest(name, settings, run, setting_name):
-        for setting in settings:
-            end, evaluations = run(setting)
-            error = float(np.abs(end - reference).max())
-            if error <= TOLERANCE:
-                seconds = median_seconds(lambda: run(setting), repeats)
-                rows.append({"engine": name, "setting": f"{setting_name} {setting:g}", "seconds": seconds,
-                             "evaluations": evaluations, "endpoint_error_rad": error})
-                return
-        rows.append({"engine": name, "setting": "none within tolerance", "seconds": None, "evaluations": None,
-                     "endpoint_error_rad": None})
-
-    def handdyn_rk4(stride):
-        r = handdyn.simulate(hand, t, tau, q[0], v0, stride=stride)
-        return r.q.values[-1], r.evaluations
-
-    def handdyn_adaptive(rtol):
-        r = handdyn.simulate(hand, t, tau, q[0], v0, integrator="adaptive", rtol=rtol, atol=rtol * 1e-2)
-        return r.q.values[-1], r.evaluations
-
-    coarsest("handdyn rk4", STRIDES, handdyn_rk4, "stride")
-    coarsest("handdyn adaptive (DOP853)", RTOLS, handdyn_adaptive, "rtol")
-    coarsest("plain Python RK4 over pinocchio.aba", STRIDES, lambda s: plain_rk4(model, t, tau.values, q[0], v0, s), "stride")
-    if mj is not None:
-        coarsest("MuJoCo RK4 (mj_step loop)", STRIDES, lambda s: mujoco_simulate(mj, t, tau.values, q[0], v0, s), "stride")
-    mujoco_seconds = next((r["seconds"] for r in rows if r["engine"].startswith("MuJoCo") and r["seconds"]), None)
-    for r in rows:
-        r["ratio_to_mujoco"] = (r["seconds"] / mujoco_seconds) if (mujoco_seconds and r["seconds"]) else None
-    return rows
-
-
-def inverse_table(hand, t, q, repeats, mj):
-    model = hand.model_with_gravity(False)
-    v, a = joint_derivatives(t, q)
-    rows = [
-        {"case": "pinocchio.rnea, Python loop", "seconds": median_seconds(lambda: rnea_batch(model, q, v, a, threads=1), repeats)},
-        {"case": "rneaInParallel, 2 threads", "seconds": median_seconds(lambda: rnea_batch(model, q, v, a, threads=2), repeats)},
-        {"case": "handdyn.inverse_dynamics (spline derivatives + RNEA)", "seconds": median_seconds(lambda: handdyn.inverse_dynamics(hand, t, q), repeats)},
-        {"case": "handdyn.inverse_dynamics, central differences", "seconds": median_seconds(lambda: handdyn.inverse_dynamics(hand, t, q, derivatives="central"), repeats)},
-    ]
-    if mj is not None:
+    def __init__(self, hand, time_, torques, q0, v0, threads: int = 1):
         import mujoco
 
-        mmodel, order, _ = mj
-        data = mujoco.MjData(mmodel)
+        self.mujoco = mujoco
+        self.model, self.order, self.actuators = mujoco_model(hand)
+        self.datas = [mujoco.MjData(self.model) for _ in range(threads)]
+        self.time, self.torques = time_, np.asarray(torques)  # (B, N, nv)
+        self.q0, self.v0 = np.atleast_2d(q0), np.atleast_2d(v0)
+
+    def prepare(self, steps: int):
+        mujoco, model = self.mujoco, self.model
+        duration = self.time[-1] - self.time[0]
+        model.opt.timestep = duration / steps
+        mids = self.time[0] + (np.arange(steps) + 0.5) * model.opt.timestep
+        control = np.zeros((self.torques.shape[0], steps, model.nu))
+        control[:, :, self.actuators] = interpolate_at(self.time, np.moveaxis(self.torques, 0, 1), mids, "akima").swapaxes(0, 1)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        state = np.zeros((self.torques.shape[0], mujoco.mj_stateSize(model, spec)))
+        data = self.datas[0]
+        for b in range(state.shape[0]):
+            mujoco.mj_resetData(model, data)
+            data.qpos[self.order], data.qvel[self.order] = self.q0[b % len(self.q0)], self.v0[b % len(self.v0)]
+            data.time = self.time[0]
+            mujoco.mj_getState(model, data, state[b], spec)
+        return state, control
+
+    def run(self, state, control):
+        from mujoco import rollout
+
+        states, _ = rollout.rollout(self.model, self.datas if len(self.datas) > 1 else self.datas[0], state, control)
+        return states
+
+    def end_angles(self, states) -> np.ndarray:
+        return states[:, -1, 1:1 + self.model.nq][:, self.order]  # state = (time, qpos, qvel, ...)
+
+
+def fewest(run, error_of, target: float, start: int = 20, limit: int = 20000) -> tuple[int, float]:
+    """The fewest steps whose error is within ``target``: a geometric search, then bisection."""
+    steps, previous = start, None
+    while error_of(run(steps)) > target:
+        previous, steps = steps, int(np.ceil(steps * 1.25))
+        if steps > limit:
+            raise RuntimeError(f"no step count up to {limit} reaches {target:g}")
+    low = previous or steps
+    while low < steps - 1:
+        middle = (low + steps) // 2
+        if error_of(run(middle)) <= target:
+            steps = middle
+        else:
+            low = middle
+    return steps, error_of(run(steps))
+
+
+def torque_case(hand, reading: str):
+    config = load_config()["kinematics"]
+    config["reading"] = reading
+    expected = expected_kinematics(hand, config)
+    t, q = expected.time, expected.values
+    return t, handdyn.inverse_dynamics(hand, t, q), q[0], joint_derivatives(t, q)[0][0]
+
+
+def forward_table(hand, reading: str, repeats: int, with_mujoco: bool) -> list[dict]:
+    t, tau, q0, v0 = torque_case(hand, reading)
+    truth = handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive", rtol=1e-12, atol=1e-14).q.values
+    error = lambda q: float(np.abs(q - truth).max())
+    rows = []
+
+    def row(engine, setting, seconds, evaluations, err, estimate=None):
+        rows.append({"input": reading, "engine": engine, "setting": setting, "seconds": seconds,
+                     "evaluations": evaluations, "max_error_rad": err, "estimate_rad": estimate})
+
+    default = handdyn.simulate(hand, t, tau, q0, v0)
+    accuracy = error(default.q.values)
+    row(f"handdyn simulate, defaults ({default.engine} loop)", f"tolerance 1e-4: {default.steps} steps",
+        best_seconds(lambda: handdyn.simulate(hand, t, tau, q0, v0), repeats), default.evaluations, accuracy,
+        default.error_estimate)
+    if native_available():
+        os.environ["HANDDYN_NATIVE"] = "0"
+        python = handdyn.simulate(hand, t, tau, q0, v0)
+        row("handdyn simulate, defaults (Python loop)", f"tolerance 1e-4: {python.steps} steps",
+            best_seconds(lambda: handdyn.simulate(hand, t, tau, q0, v0), repeats), python.evaluations,
+            error(python.q.values), python.error_estimate)
+        os.environ.pop("HANDDYN_NATIVE")
+    strides = [s for s in range(t.size // 8, 0, -1)]
+    for stride in strides:  # the largest stride (fewest steps) as accurate as the defaults
+        fixed = handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=stride)
+        if error(fixed.q.values) <= accuracy:
+            row("handdyn simulate, fixed RK4 at its best", f"stride {stride}: {fixed.steps} steps",
+                best_seconds(lambda: handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=stride), repeats),
+                fixed.evaluations, error(fixed.q.values))
+            break
+    for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
+        adaptive = handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive", rtol=rtol, atol=rtol * 1e-2)
+        if error(adaptive.q.values) <= TOLERANCE:
+            row("handdyn simulate, adaptive DOP853", f"rtol {rtol:g}",
+                best_seconds(lambda: handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive", rtol=rtol,
+                                                      atol=rtol * 1e-2), repeats), adaptive.evaluations,
+                error(adaptive.q.values))
+            break
+    if with_mujoco:
+        mj = MujocoRollout(hand, t, tau.values[None], q0, v0)
+        end_error = lambda states: float(np.abs(mj.end_angles(states)[0] - truth[-1]).max())
+        for target, label in ((TOLERANCE, "1e-4 rad"), (accuracy, "the defaults' accuracy")):
+            steps, err = fewest(lambda n: mj.run(*mj.prepare(n)), end_error, target)
+            state, control = mj.prepare(steps)
+            row(f"MuJoCo mujoco.rollout, RK4 (at {label})", f"{steps} steps",
+                best_seconds(lambda: mj.run(state, control), repeats), 4 * steps, err)
+        equal = rows[-1]["seconds"]
+        for r in rows:
+            r["vs_mujoco_equal_accuracy"] = r["seconds"] / equal
+    return rows
+
+
+def batch_table(hand, trials: int, repeats: int, with_mujoco: bool) -> list[dict]:
+    t, tau, q0, v0 = torque_case(hand, "logistic")
+    scales = np.linspace(0.8, 1.2, trials)
+    torques = [tau.values * s for s in scales]
+    starts = np.stack([q0 * s for s in scales])
+    results = handdyn.simulate_many(hand, t, torques, starts, v0)
+    ends = np.stack([handdyn.simulate(hand, t, torques[b], starts[b], v0, integrator="adaptive", rtol=1e-12,
+                                      atol=1e-14).q.values[-1] for b in range(trials)])
+    worst = float(max(np.abs(r.q.values[-1] - ends[b]).max() for b, r in enumerate(results)))
+    rows = [{"engine": f"handdyn simulate_many, {trials} trials ({results[0].engine} loop)",
+             "setting": f"tolerance 1e-4: {results[0].steps} steps",
+             "seconds": best_seconds(lambda: handdyn.simulate_many(hand, t, torques, starts, v0), repeats),
+             "worst_end_error_rad": worst}]
+    if with_mujoco:
+        mj = MujocoRollout(hand, t, np.stack(torques), starts, np.broadcast_to(v0, starts.shape), threads=2)
+        end_error = lambda states: float(np.abs(mj.end_angles(states) - ends).max())
+        steps, err = fewest(lambda n: mj.run(*mj.prepare(n)), end_error, worst, start=100)
+        state, control = mj.prepare(steps)
+        rows.append({"engine": f"MuJoCo mujoco.rollout, {trials} trials, 2 threads", "setting": f"{steps} steps",
+                     "seconds": best_seconds(lambda: mj.run(state, control), repeats), "worst_end_error_rad": err})
+    return rows
+
+
+def wall_table(repeats: int) -> dict:
+    """Fresh processes, as a user starts them."""
+    executable = shutil.which("handdyn") or str(Path(sys.executable).parent / "handdyn")
+    walls = {}
+
+    def wall(args):
+        samples = []
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as folder:
+                start = time.perf_counter()
+                subprocess.run([executable, *[a.replace("OUT", folder + "/out") for a in args]], check=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                samples.append(time.perf_counter() - start)
+        return {"best_s": min(samples), "median_s": float(np.median(samples))}
+
+    walls["handdyn --help"] = wall(["--help"])
+    walls["handdyn validate data/ (6 recordings, everything written)"] = wall(["validate", str(ROOT / "data"),
+                                                                              "--out", "OUT"])
+    return walls
+
+
+def inverse_table(hand, repeats: int, with_mujoco: bool) -> list[dict]:
+    expected = expected_kinematics(hand, {**load_config()["kinematics"], "reading": "logistic"})
+    t, q = expected.time, expected.values
+    model = hand.model_with_gravity(False)
+    v, a = joint_derivatives(t, q)
+    pool = pin.ModelPool(model, 2)
+    out = np.empty((model.nv, t.size), order="F")
+    qT, vT, aT = (np.asfortranarray(x.T) for x in (q, v, a))
+    data = model.createData()
+
+    def python_loop():
+        return [pin.rnea(model, data, q[k], v[k], a[k]) for k in range(t.size)]
+
+    rows = [
+        {"case": "handdyn.inverse_dynamics (quintic-spline derivatives + RNEA)",
+         "seconds": best_seconds(lambda: handdyn.inverse_dynamics(hand, t, q), repeats)},
+        {"case": "handdyn.inverse_dynamics, central differences",
+         "seconds": best_seconds(lambda: handdyn.inverse_dynamics(hand, t, q, derivatives="central"), repeats)},
+        {"case": "  of which the spline derivatives", "seconds": best_seconds(lambda: joint_derivatives(t, q), repeats)},
+        {"case": "  of which RNEA (handdyn rnea_batch, 2 threads)",
+         "seconds": best_seconds(lambda: rnea_batch(model, q, v, a, threads=2), repeats)},
+        {"case": "Pinocchio rneaInParallel, 2 threads",
+         "seconds": best_seconds(lambda: pin.rneaInParallel(2, pool, qT, vT, aT, out), repeats)},
+        {"case": "pinocchio.rnea in a Python loop", "seconds": best_seconds(python_loop, repeats)},
+    ]
+    if with_mujoco:
+        import mujoco
+
+        mmodel, order, _ = mujoco_model(hand)
+        mdata = mujoco.MjData(mmodel)
 
         def mj_inverse_loop():
-            out = np.empty_like(q)
+            result = np.empty_like(q)
             for k in range(q.shape[0]):
-                data.qpos[order], data.qvel[order], data.qacc[order] = q[k], v[k], a[k]
-                mujoco.mj_inverse(mmodel, data)
-                out[k] = data.qfrc_inverse[order]
-            return out
+                mdata.qpos[order], mdata.qvel[order], mdata.qacc[order] = q[k], v[k], a[k]
+                mujoco.mj_inverse(mmodel, mdata)
+                result[k] = mdata.qfrc_inverse[order]
+            return result
 
-        error = np.abs(mj_inverse_loop() - rnea_batch(model, q, v, a)).max() / np.abs(rnea_batch(model, q, v, a)).max()
-        rows.append({"case": f"MuJoCo mj_inverse, Python loop (max rel. diff. to RNEA {error:.1e})",
-                     "seconds": median_seconds(mj_inverse_loop, repeats)})
+        reference = rnea_batch(model, q, v, a)
+        error = np.abs(mj_inverse_loop() - reference).max() / np.abs(reference).max()
+        rows.append({"case": f"MuJoCo mj_inverse in a Python loop (max rel. diff. to RNEA {error:.1e})",
+                     "seconds": best_seconds(mj_inverse_loop, repeats)})
     return rows
 
 
-def extension_table(hand, t, q, repeats):
+def extension_table(hand, repeats: int) -> list[dict]:
     from handdyn.passive import load_passive
 
+    t, tau, q0, v0 = torque_case(hand, "logistic")
+    q = handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive").q.values
     passive = load_passive(hand)
-    rows = [
-        {"case": "inverse_dynamics with a 10 N pinch force", "seconds": median_seconds(
-            lambda: handdyn.inverse_dynamics(hand, t, q, pinch_force=10.0), repeats)},
-        {"case": "inverse_dynamics with passive elements", "seconds": median_seconds(
-            lambda: handdyn.inverse_dynamics(hand, t, q, passive=passive), repeats)},
-    ]
     active = handdyn.inverse_dynamics(hand, t, q, passive=passive)
-    v0 = joint_derivatives(t, q)[0][0]
-    reference = handdyn.simulate(hand, t, active, q[0], v0, integrator="adaptive", rtol=1e-10, atol=1e-12,
-                                 passive=passive).q.values[-1]
-    for stride in STRIDES:
-        try:
-            result = handdyn.simulate(hand, t, active, q[0], v0, stride=stride, passive=passive)
-        except handdyn.SimulationError:
-            continue
-        error = float(np.abs(result.q.values[-1] - reference).max())
-        if error <= TOLERANCE:
-            rows.append({"case": "simulate, RK4, with passive elements", "stride": stride,
-                         "evaluations": result.evaluations, "endpoint_error_rad": error,
-                         "seconds": median_seconds(lambda: handdyn.simulate(hand, t, active, q[0], v0, stride=stride,
-                                                                            passive=passive), repeats)})
-            break
-    return rows
-
-
-def validate_stages(hand, recording: Path, repeats: int):
-    from handdyn.markerset import fill_gaps, find_markers
-    from handdyn.marker_angles import joint_angles
-    from handdyn.recordings import read_recording
-    from handdyn.signals import SmoothingSpline
-    from pipelines.common import run_dynamics
-    from pipelines.validation import (
-        RecordingResult, expected_from_angles, initial_velocity, load_config as validation_config,
-        write_recording_outputs,
-    )
-
-    config = validation_config()
-    stages = {}
-
-    def timed(name, fn):
-        stages[name] = median_seconds(fn, repeats)
-        return fn()
-
-    rec = timed("read Motive CSV", lambda: read_recording(recording))
-    markers = timed("find markers, fill gaps", lambda: {n: fill_gaps(rec, x, n) for n, x in find_markers(rec).items()})
-    time_ = rec.time - rec.time[0]
-    raw = timed("joint angles from markers", lambda: joint_angles(markers, time_))
-    smooth = timed("smoothing spline", lambda: SmoothingSpline(time_, raw.values, 0.998, normalize=True)(time_))
-    angles = handdyn.TimeSeries(time_, smooth, raw.names, "rad")
-    expected = expected_from_angles(hand, angles, "initial", "lateral_pinch")
-    v0 = initial_velocity(expected, config["dynamics"])
-    stages["RNEA (spline derivatives)"] = median_seconds(lambda: handdyn.inverse_dynamics(hand, expected.time, expected), repeats)
-    run = run_dynamics(hand, expected, config["dynamics"], v0)
-    stages["ABA simulation (RK4)"] = median_seconds(
-        lambda: handdyn.simulate(hand, expected.time, run.torques, expected.values[0], v0), repeats)
-    result = RecordingResult(recording.stem, recording, angles, run)
-    with tempfile.TemporaryDirectory() as out:
-        stages["plots, animation, CSV files"] = median_seconds(lambda: write_recording_outputs(hand, result, Path(out)), 3)
-    return stages
+    truth = handdyn.simulate(hand, t, active, q0, v0, integrator="adaptive", rtol=1e-12, atol=1e-14,
+                             passive=passive).q.values
+    result = handdyn.simulate(hand, t, active, q0, v0, passive=passive)
+    return [
+        {"case": "inverse_dynamics with a 10 N pinch force",
+         "seconds": best_seconds(lambda: handdyn.inverse_dynamics(hand, t, q, pinch_force=10.0), repeats)},
+        {"case": "inverse_dynamics with passive elements",
+         "seconds": best_seconds(lambda: handdyn.inverse_dynamics(hand, t, q, passive=passive), repeats)},
+        {"case": f"simulate with passive elements, defaults ({result.steps} steps, the springs are stiff; error "
+                 f"{np.abs(result.q.values - truth).max():.1e} rad)",
+         "seconds": best_seconds(lambda: handdyn.simulate(hand, t, active, q0, v0, passive=passive), repeats)},
+    ]
 
 
 def _cohort_trial(path: str) -> float:
@@ -259,56 +325,69 @@ def cohort(trials: int, workers: int) -> float:
     return trials / (time.perf_counter() - start)
 
 
+def _print_rows(rows, columns) -> None:
+    for r in rows:
+        cells = []
+        for key, width, fmt in columns:
+            text = "" if r.get(key) is None else fmt(r[key])
+            cells.append(text.rjust(width) if width > 0 else text.ljust(-width))
+        print(" ".join(cells))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "dynamics.json"))
     parser.add_argument("--repeats", type=int, default=7)
-    parser.add_argument("--trials", type=int, default=1000)
+    parser.add_argument("--trials", type=int, default=200, help="cohort size of section 6")
+    parser.add_argument("--batch", type=int, default=100, help="trials of section 2")
     args = parser.parse_args()
 
     hand = handdyn.load_hand()
-    expected = expected_kinematics(hand, load_config()["kinematics"])
-    t, q = expected.time, expected.values
-    tau = handdyn.inverse_dynamics(hand, t, q)
     try:
-        mj = mujoco_model(hand)
-    except ImportError:
-        mj = None
-        print("mujoco is not installed (pip install 'handdyn[bench]'): MuJoCo rows left out")
+        import mujoco
 
-    machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, pin {pin.__version__}"
+        with_mujoco = True
+        mujoco_version = mujoco.__version__
+    except ImportError:
+        with_mujoco, mujoco_version = False, "absent"
+        print("mujoco is not installed (pip install 'handdyn[bench]'): MuJoCo rows left out")
+    machine = (f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, pin "
+               f"{pin.__version__}, MuJoCo {mujoco_version}, handdyn-native "
+               f"{'installed' if native_available() else 'absent'}")
     print(f"machine: {machine}\n")
-    forward = forward_table(hand, t, q, tau, args.repeats, mj)
-    print(f"1. Forward simulation, verification case (15 DOF, {t.size} samples, {t[-1]:.2f} s), end-point error <= {TOLERANCE:g} rad")
-    print(f"{'engine':<40} {'setting':<14} {'median [ms]':>11} {'ABA evals':>10} {'error [rad]':>12} {'vs MuJoCo':>10}")
-    for r in forward:
-        if r["seconds"] is None:
-            print(f"{r['engine']:<40} {r['setting']}")
-            continue
-        ratio = f"{r['ratio_to_mujoco']:.2f}x" if r["ratio_to_mujoco"] else ""
-        print(f"{r['engine']:<40} {r['setting']:<14} {1e3 * r['seconds']:>11.1f} {r['evaluations']:>10} "
-              f"{r['endpoint_error_rad']:>12.1e} {ratio:>10}")
-    inverse = inverse_table(hand, t, q, args.repeats, mj)
-    print(f"\n2. Inverse dynamics, {t.size} samples")
-    for r in inverse:
-        print(f"{r['case']:<80} {1e3 * r['seconds']:>8.2f} ms")
-    extensions = extension_table(hand, t, q, args.repeats)
-    print("\n5. Extensions (passive elements, pinch force)")
-    for r in extensions:
-        extra = f" (stride {r['stride']}, {r['evaluations']} ABA calls, error {r['endpoint_error_rad']:.1e} rad)" if "stride" in r else ""
-        print(f"{r['case']:<60} {1e3 * r['seconds']:>8.1f} ms{extra}")
-    stages = validate_stages(hand, ROOT / "data" / "subject1.csv", args.repeats)
-    print("\n3. handdyn validate, one sample recording (600 frames), by stage")
-    for name, seconds in stages.items():
-        print(f"{name:<40} {1e3 * seconds:>8.1f} ms")
-    print(f"{'total':<40} {1e3 * sum(stages.values()):>8.1f} ms")
+    ms = lambda x: f"{1e3 * x:.2f} ms"
+    columns = [("engine", -52, str), ("setting", -26, str), ("seconds", 10, ms), ("evaluations", 7, str),
+               ("max_error_rad", 9, lambda x: f"{x:.1e}"), ("estimate_rad", 9, lambda x: f"{x:.1e}"),
+               ("vs_mujoco_equal_accuracy", 7, lambda x: f"{x:.2f}x")]
+    forward = []
+    for reading in ("logistic", "appended"):
+        rows = forward_table(hand, reading, args.repeats, with_mujoco)
+        forward += rows
+        print(f"1. Forward simulation, {reading} torques (15 DOF); errors: largest over the output against DOP853"
+              " at rtol 1e-12 (MuJoCo: at its end point)")
+        _print_rows(rows, columns)
+        print()
+    batch = batch_table(hand, args.batch, max(3, args.repeats // 2), with_mujoco)
+    print(f"2. Batches of {args.batch} trials")
+    _print_rows(batch, [("engine", -52, str), ("setting", -26, str), ("seconds", 10, ms),
+                        ("worst_end_error_rad", 9, lambda x: f"{x:.1e}")])
+    inverse = inverse_table(hand, args.repeats, with_mujoco)
+    print("\n3. Inverse dynamics, 4300 samples")
+    _print_rows(inverse, [("case", -80, str), ("seconds", 10, ms)])
+    walls = wall_table(max(3, args.repeats // 2))
+    print("\n4. Wall times (fresh processes)")
+    for name, w in walls.items():
+        print(f"{name:<60} best {w['best_s']:.2f} s, median {w['median_s']:.2f} s")
+    extensions = extension_table(hand, args.repeats)
+    print("\n5. Extensions")
+    _print_rows(extensions, [("case", -100, str), ("seconds", 10, ms)])
     throughput = {workers: cohort(args.trials, workers) for workers in (1, 2)}
-    print(f"\n4. Cohort of {args.trials} trials (compute only): "
-          + ", ".join(f"{w} worker{'s' if w > 1 else ''}: {r:.1f} trials/s" for w, r in throughput.items()))
+    print(f"\n6. Cohort of {args.trials} trials (compute only): "
+          + ", ".join(f"{w} process{'es' if w > 1 else ''}: {r:.1f} trials/s" for w, r in throughput.items()))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({
-        "machine": machine, "forward": forward, "inverse": inverse, "validate_stages_s": stages,
-        "cohort_trials_per_s": throughput, "trials": args.trials, "extensions": extensions,
+        "machine": machine, "forward": forward, "batch": batch, "inverse": inverse, "wall": walls,
+        "extensions": extensions, "cohort_trials_per_s": throughput, "trials": args.trials,
     }, indent=2))
     print(f"\nwrote {args.out}")
     return 0

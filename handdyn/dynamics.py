@@ -440,17 +440,25 @@ def _step_count(torque, inverse_inertia: np.ndarray, tolerance: float, max_steps
 
 
 def _auto_rk4(dynamics: _Dynamics, torque, q0, v0, tolerance: float, names, max_steps: int, inverse_inertia):
-    """RK4 on a uniform grid with the fewest steps whose estimated error meets ``tolerance``."""
+    """RK4 on a uniform grid with the fewest steps whose estimated error meets ``tolerance``.
+
+    Each run is checked against one at half its steps. Where a refinement doubles the steps, the
+    last run is that check, so it costs one run; a run that blows up (a step beyond the stability
+    limit of stiff passive elements) doubles the steps."""
     time = torque.x
+    goal = MARGIN * tolerance
     steps, tau_grid, predicted = _step_count(torque, inverse_inertia, tolerance, max_steps)
     evaluations, stalled, diverged, last_estimate = 0, 0, 0, np.inf
+    coarse = None  # the run at half the steps, when the last refinement doubled them
     while True:
         edges = np.linspace(time[0], time[-1], steps + 1)
+        fine = None
         try:
             fine = dynamics.rk4(edges, tau_grid[::2], tau_grid[1::2], q0, v0, names, dense=True)
             evaluations += 4 * steps + 1
-            coarse = dynamics.rk4(edges[::2], tau_grid[::4], tau_grid[2::4], q0, v0, names, dense=False)
-            evaluations += 2 * steps
+            if coarse is None:
+                coarse = dynamics.rk4(edges[::2], tau_grid[::4], tau_grid[2::4], q0, v0, names, dense=False)
+                evaluations += 2 * steps
             richardson = float(np.abs(fine.q[::2] - coarse.q).max()) / 15.0
         except SimulationError:
             diverged += 1
@@ -458,12 +466,15 @@ def _auto_rk4(dynamics: _Dynamics, torque, q0, v0, tolerance: float, names, max_
                 raise
             richardson = np.inf  # too coarse to stay finite
         estimate = max(richardson, predicted)
-        if estimate <= MARGIN * tolerance:
+        if estimate <= goal:
             q, v = fine.at(time)
             return q, v, evaluations, steps, estimate
-        factor = 2.0 if not np.isfinite(estimate) else max(1.5, SAFETY * (estimate / (MARGIN * tolerance)) ** 0.25)
-        wanted = int(np.ceil(factor * steps))
-        wanted += wanted % 2
+        factor = 2.0 if not np.isfinite(estimate) else max(1.5, SAFETY * (estimate / goal) ** 0.25)
+        if factor >= 2.0:
+            wanted, coarse = 2 * steps, fine  # None if this run blew up: then both run again
+        else:
+            wanted, coarse = int(np.ceil(factor * steps)), None
+            wanted += wanted % 2
         stalled = stalled + 1 if np.isfinite(estimate) and estimate > 0.5 * last_estimate else 0
         if wanted > max_steps or stalled >= STALLS:
             why = (f"within {max_steps} RK4 steps" if wanted > max_steps else

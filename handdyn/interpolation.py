@@ -36,11 +36,22 @@ def _akima_secants(x: np.ndarray, y: np.ndarray, j: np.ndarray) -> np.ndarray:
 def _largest_weight(x: np.ndarray, y: np.ndarray, batched: bool):
     """The largest Akima weight sum of the whole series (of each series, ``batched``): SciPy takes
     a point as flat where its weights are below AKIMA_BREAK times this."""
-    m = np.diff(y, axis=0) / np.diff(x).reshape((-1,) + (1,) * (y.ndim - 1))
-    m = np.concatenate([(3 * m[0] - 2 * m[1])[None], (2 * m[0] - m[1])[None], m,
-                        (2 * m[-1] - m[-2])[None], (3 * m[-1] - 2 * m[-2])[None]])
+    m = np.diff(y, axis=0)
+    m /= np.diff(x).reshape((-1,) + (1,) * (y.ndim - 1))
+    if x.size < 6:  # short: the extrapolated secants are most of it
+        m = np.concatenate([(3 * m[0] - 2 * m[1])[None], (2 * m[0] - m[1])[None], m,
+                            (2 * m[-1] - m[-2])[None], (3 * m[-1] - 2 * m[-2])[None]])
+        dm = np.abs(np.diff(m, axis=0))
+        return _series_max(dm[2:] + dm[:-2], batched)
     dm = np.abs(np.diff(m, axis=0))
-    return _series_max(dm[2:] + dm[:-2], batched)
+    inner = _series_max(dm[2:] + dm[:-2], batched)
+    # The four sums that involve the extrapolated secants, from the first and last three secants.
+    ends = np.concatenate([(3 * m[0] - 2 * m[1])[None], (2 * m[0] - m[1])[None], m[:3], m[-3:],
+                           (2 * m[-1] - m[-2])[None], (3 * m[-1] - 2 * m[-2])[None]])
+    head, tail = np.abs(np.diff(ends[:5], axis=0)), np.abs(np.diff(ends[5:], axis=0))
+    edge = np.concatenate([head[2:] + head[:-2], tail[2:] + tail[:-2]])
+    edge = _series_max(edge, batched)
+    return np.maximum(edge, inner)
 
 
 def _series_max(values: np.ndarray, batched: bool):

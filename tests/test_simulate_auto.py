@@ -30,6 +30,23 @@ def test_akima_equals_scipy_including_flat_and_degenerate_series():
     assert np.abs(linear[:, 2] - np.interp(xq, x, y[:, 2])).max() < 1e-13
 
 
+def test_akima_cutoff_relative_to_the_whole_series_as_in_scipy():
+    """Where Akima's weights are tiny against the series' largest (noise of 1e-12 beside a spike
+    of 1e3), SciPy takes the point as flat: the same points here, whether the spike is near an
+    end (the extrapolated secants) or inside."""
+    rng = np.random.default_rng(4)
+    for n, spike in ((40, 20), (40, 1), (40, 38), (5, 2), (6, 1)):
+        x = np.cumsum(rng.uniform(0.5, 1.5, n))
+        y = 1e-12 * rng.normal(size=(n, 2))
+        y[spike, 0] += 1e3
+        xq = np.linspace(x[0], x[-1], 301)
+        expected = Akima1DInterpolator(x, y, axis=0)(xq)
+        ours = interpolate_at(x, y, xq, "akima")
+        assert np.abs(ours[:, 0] - expected[:, 0]).max() <= 1e-12 * np.abs(expected[:, 0]).max()
+        # The quiet column, on its own scale: flat points and weighted ones differ there.
+        assert np.abs(ours[:, 1] - expected[:, 1]).max() <= 1e-6 * np.abs(expected[:, 1]).max()
+
+
 def test_batched_akima_takes_each_series_as_scipy_would_alone():
     rng = np.random.default_rng(2)
     x = np.linspace(0.0, 1.0, 40)

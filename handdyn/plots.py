@@ -77,6 +77,16 @@ def _draw_joints(fig, panels, expected, obtained, joints, title) -> None:
 _REUSED: dict[int, tuple] = {}
 
 
+def prepare_joints_figure(count: int) -> None:
+    """Build and draw once the reused figure of ``count`` panels (before forking workers: they
+    inherit it drawn, its fonts and ticks made)."""
+    import io
+
+    if count not in _REUSED:
+        _REUSED[count] = _joint_panels(count)
+    _REUSED[count][0].savefig(io.BytesIO(), format="png", dpi=110)
+
+
 def save_joints_figure(path: str | Path, expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...],
                        title: str) -> None:
     """:func:`plot_joints` saved as a PNG, drawn into one figure per panel count that this

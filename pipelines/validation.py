@@ -715,13 +715,10 @@ def _before_fork() -> None:
     fonts of the figures loaded, and the objects made so far frozen out of the garbage
     collector's passes (which would also copy the shared memory into each worker)."""
     import gc
-    import io
 
-    from handdyn.plots import Figure
+    from handdyn.plots import prepare_joints_figure
 
-    figure = Figure(figsize=(2, 1))
-    figure.add_subplot().set_title("warm-up")
-    figure.savefig(io.BytesIO(), format="png")
+    prepare_joints_figure(3)
     gc.freeze()
 
 

@@ -45,7 +45,7 @@ import pinocchio as pin
 import handdyn
 from handdyn.dynamics import joint_derivatives, native_available, rnea_batch
 from handdyn.interpolation import interpolate_at
-from pipelines.verification import expected_kinematics, load_config
+from handdyn.pipelines.verification import expected_kinematics, load_config
 
 ROOT = Path(__file__).resolve().parent.parent
 TOLERANCE = 1e-4  # [rad]
@@ -309,7 +309,7 @@ def extension_table(hand, repeats: int) -> list[dict]:
 
 
 def _cohort_trial(path: str) -> float:
-    from pipelines.validation import _worker_hand, load_config as validation_config, validate_recording
+    from handdyn.pipelines.validation import _worker_hand, load_config as validation_config, validate_recording
 
     result = validate_recording(_worker_hand(None), Path(path), validation_config(), None)
     assert result.ok, result.error

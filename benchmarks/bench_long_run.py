@@ -58,7 +58,7 @@ def main() -> int:
             (data / f"r{k:05d}.csv").symlink_to(samples[k % len(samples)])
         start = time.perf_counter()
         process = subprocess.Popen(
-            [sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(Path(tmp) / "out"),
+            [sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(Path(tmp) / "out"),
              "--jobs", str(args.jobs)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
         trace, done = [], [0]
 

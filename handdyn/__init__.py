@@ -7,6 +7,8 @@ m, kg, s, rad, N m.
 
 from importlib import import_module
 
+__version__ = "0.2.0"
+
 # Loaded on first use, so that `import handdyn` (and the command line's --help) does not pay
 # for Pinocchio and SciPy before they are needed.
 _EXPORTS = {

@@ -25,7 +25,7 @@ def load_toml(name: str, path: str | Path | None = None) -> dict:
     number that is not finite, a range whose ends are reversed, or a choice that is not one of
     the choices is an error naming the field; the fields it leaves out keep the packaged values.
     """
-    default = tomllib.loads(resources.files("pipelines").joinpath(name).read_text())
+    default = tomllib.loads(resources.files("handdyn.pipelines").joinpath(name).read_text())
     if path is None:
         return default
     path = Path(path)

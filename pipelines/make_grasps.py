@@ -1,6 +1,6 @@
 """Compute the tip-pinch and tripod-pinch postures of handdyn/data/right_hand.toml.
 
-    python -m pipelines.make_grasps        # prints the [postures] entries
+    python -m handdyn.pipelines.make_grasps        # prints the [postures] entries
 
 Both start from the functional flexion posture of Hume et al. (Functional range of motion of the
 joints of the hand, J Hand Surg Am 15:240-243, 1990): MCP 61, PIP 60, DIP 39 degrees, thumb MCP 21,

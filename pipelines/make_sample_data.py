@@ -1,6 +1,6 @@
 """Make the synthetic sample recordings of data/ (six subjects, Motive CSV 1.23, 120 Hz).
 
-    python -m pipelines.make_sample_data data/
+    python -m handdyn.pipelines.make_sample_data data/
 
 Each subject is the packaged hand scaled to another size, performing one lateral pinch (rest, a
 minimum-jerk movement to a subject-specific pinch posture, hold), the chosen take of the three

@@ -42,7 +42,7 @@ from handdyn.report import image, link, paragraph, table, write_report
 from handdyn.viewer import animation_html
 from handdyn.signals import SmoothingSpline, normalise_to_range
 from handdyn.timeseries import TimeSeries
-from pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
+from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
 
 CONFIG_NAME = "validation.toml"
 SUMMARY_COLUMNS = (

@@ -61,7 +61,7 @@ def test_the_calibration_finds_the_sample_subjects_sizes(hand):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "handdyn", *map(str, args)], capture_output=True, text=True,
                           cwd=ROOT)
 
 

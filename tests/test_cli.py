@@ -11,7 +11,7 @@ from paper_values import JOINTS
 
 
 def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "handdyn", *map(str, args)], capture_output=True, text=True, cwd=cwd)
 
 
 def write_kinematics(path, n=300, joints=JOINTS):
@@ -122,3 +122,18 @@ def test_info_lists_joints_limits_masses_and_inertias():
     assert index_proximal["upper_deg"] == pytest.approx(90.0)
     table = run("info").stdout
     assert "thumb_tmc" in table and "42.5" in table
+
+
+def test_version_from_the_command_and_the_package():
+    import handdyn
+
+    from pathlib import Path
+
+    for command in ([str(Path(sys.executable).parent / "handdyn")], [sys.executable, "-m", "handdyn"]):
+        done = subprocess.run([*command, "--version"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.startswith(f"handdyn {handdyn.__version__} (Pinocchio ")
+    from importlib.metadata import version
+
+    assert handdyn.__version__ == version("handdyn")
+

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.validation import _check_cluster_sees, unseen_paths
+from handdyn.pipelines.validation import _check_cluster_sees, unseen_paths
 from handdyn.errors import InputError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,7 +54,7 @@ def test_validate_on_a_separately_started_cluster_from_relative_paths(tmp_path, 
     data.mkdir()
     for k in (1, 2):
         shutil.copy(ROOT / "data" / f"subject{k}.csv", data)
-    handdyn = [sys.executable, "-m", "pipelines.cli"]
+    handdyn = [sys.executable, "-m", "handdyn"]
     # Relative paths from the client's directory, which is not the worker's.
     done = subprocess.run([*handdyn, "validate", "lab", "--out", "cluster", "--scheduler", cluster],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)

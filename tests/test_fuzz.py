@@ -18,7 +18,7 @@ from handdyn.markerset import load_mapping
 from handdyn.recordings import read_recording
 from handdyn.timeseries import read_csv
 from paper_values import JOINTS
-from pipelines.common import load_toml
+from handdyn.pipelines.common import load_toml
 
 CORPUS = ROOT / "tests" / "fuzz_corpus"
 # CI replays one fixed set of examples (a red CI blocks everything); local runs explore new ones.

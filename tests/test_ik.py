@@ -81,7 +81,7 @@ def test_with_noise_and_gaps_every_angle_within_half_a_degree(hand, tmp_path):
 
 def test_handdyn_ik_writes_angles_and_errors(tmp_path):
     data = tmp_path / "ik"
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "ik", "data/subject2.csv", "--out", data.with_suffix(".csv"),
+    done = subprocess.run([sys.executable, "-m", "handdyn", "ik", "data/subject2.csv", "--out", data.with_suffix(".csv"),
                            "--errors", tmp_path / "errors.csv"], capture_output=True, text=True, cwd=str(__import__("conftest").ROOT))
     assert done.returncode == 0, done.stderr
     assert "RMS marker error median" in done.stdout and "worst marker" in done.stdout

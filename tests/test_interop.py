@@ -58,7 +58,7 @@ def test_every_joint_has_an_opensim_coordinate():
 def test_mujoco_inverse_dynamics_of_the_exported_mjcf_equals_rnea(hand, tmp_path):
     mujoco = pytest.importorskip("mujoco")
     out = tmp_path / "hand.xml"
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "export-mjcf", "--out", out], capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "handdyn", "export-mjcf", "--out", out], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     model = mujoco.MjModel.from_xml_path(str(out))
     data = mujoco.MjData(model)
@@ -89,7 +89,7 @@ def test_validate_with_inverse_kinematics_and_opensim_export(tmp_path):
     data.mkdir()
     shutil.copy(ROOT / "data" / "subject4.csv", data)
     out = tmp_path / "out"
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "validate", data, "--out", out, "--method", "ik",
+    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", data, "--out", out, "--method", "ik",
                            "--export", "opensim"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     folder = out / "subject4"

@@ -14,7 +14,7 @@ from handdyn.marker_angles import segment_angle, tmc_angle
 from handdyn.markerset import fill_gaps, find_markers, load_mapping
 from handdyn.recordings import Recording
 from paper_values import JOINTS
-from pipelines.validation import smoothed_angles
+from handdyn.pipelines.validation import smoothed_angles
 
 
 def test_segment_angle_is_the_signed_angle_in_the_joint_plane():

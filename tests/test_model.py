@@ -179,7 +179,13 @@ def test_urdf_ships_in_the_wheel_and_loads_from_it(tmp_path):
     assert built.returncode == 0, built.stderr
     wheel = next(tmp_path.glob("handdyn-*.whl"))
     with zipfile.ZipFile(wheel) as archive:
-        assert "handdyn/urdf/right_hand.urdf" in archive.namelist()
+        names = archive.namelist()
+        assert "handdyn/urdf/right_hand.urdf" in names
+        assert {"handdyn/pipelines/validation.py", "handdyn/pipelines/validation.toml", "handdyn/cli.py"} <= set(names)
+        top = {n.split("/")[0] for n in names if not n.split("/")[0].endswith(".dist-info")}
+        assert top == {"handdyn"}  # one import package: no generic top-level 'pipelines'
+        entry_points = archive.read(next(n for n in names if n.endswith("entry_points.txt"))).decode()
+        assert "handdyn = handdyn.cli:main" in entry_points
         archive.extractall(tmp_path / "site")
     probe = subprocess.run(
         [sys.executable, "-c", "import handdyn; h = handdyn.load_hand(); print(h.urdf_path, h.nq)"],
@@ -188,3 +194,6 @@ def test_urdf_ships_in_the_wheel_and_loads_from_it(tmp_path):
     assert probe.returncode == 0, probe.stderr
     path, nq = probe.stdout.split()
     assert path.startswith(str(tmp_path / "site")) and nq == "15"
+    version = subprocess.run([sys.executable, "-m", "handdyn", "--version"], capture_output=True, text=True,
+                             cwd=tmp_path, env={"PYTHONPATH": str(tmp_path / "site"), "PATH": ""})
+    assert version.returncode == 0 and version.stdout.startswith(f"handdyn {wheel.name.split('-')[1]} ("), version

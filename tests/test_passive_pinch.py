@@ -151,7 +151,7 @@ def test_the_grasp_postures(hand, posture):
 
 
 def test_the_grasps_are_what_their_script_computes(hand):
-    from pipelines.make_grasps import GRASPS, solve
+    from handdyn.pipelines.make_grasps import GRASPS, solve
 
     for name, fingers in GRASPS.items():
         assert np.allclose(np.degrees(solve(hand, fingers)), np.degrees(hand.posture(name)), atol=0.051), name
@@ -159,7 +159,7 @@ def test_the_grasps_are_what_their_script_computes(hand):
 
 @pytest.mark.parametrize("posture", ["tip_pinch", "cylindrical_grasp"])
 def test_verify_runs_for_other_grasps(tmp_path, posture):
-    from pipelines.cli import main
+    from handdyn.cli import main
 
     assert main(["verify", "--posture", posture, "--out", str(tmp_path / posture)]) == 0
     import csv

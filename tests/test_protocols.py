@@ -24,7 +24,7 @@ HEADER_ROWS = 7
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True, cwd=ROOT)
+    return subprocess.run([sys.executable, "-m", "handdyn", *map(str, args)], capture_output=True, text=True, cwd=ROOT)
 
 
 def motive_rows():
@@ -154,7 +154,7 @@ def test_a_thumb_flexing_about_an_axis_far_from_tmcd_tmcv_is_flagged(tmp_path):
 
 
 def _limits():
-    from pipelines.validation import load_config, measurement_options
+    from handdyn.pipelines.validation import load_config, measurement_options
 
     return measurement_options(load_config())["limits"]
 

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.skipif(not RECORDINGS.is_dir(), reason="../shared/recor
 
 
 def inspect(path) -> dict:
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "inspect", str(path), "--json"],
+    done = subprocess.run([sys.executable, "-m", "handdyn", "inspect", str(path), "--json"],
                           capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)
@@ -178,7 +178,7 @@ def test_gait_markers_mapped_onto_the_hand_are_implausible(tmp_path):
     (data / "markers.toml").write_text('[markers]\nIE = "R_FM1"\nIDIP = "R_FCC"\nIPIP = "R_TAM"\nIMCP = "R_FLE"\n'
                                        'TE = "R_FM5"\nTIP = "R_FAL"\nTMCP = "R_TTC"\nTMCD = "R_FTC"\nTMCV = "R_FME"\n'
                                        'RSP = "R_IAS"\nUSP = "L_IAS"\n')
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(tmp_path / "out")],
+    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(tmp_path / "out")],
                           capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     summary = (tmp_path / "out" / "summary.csv").read_text().splitlines()

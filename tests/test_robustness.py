@@ -17,7 +17,7 @@ from conftest import ROOT
 from handdyn.metrics import compare
 from handdyn.timeseries import TimeSeries, read_csv
 from paper_values import JOINTS
-from pipelines.validation import smoothed_angles, validate
+from handdyn.pipelines.validation import smoothed_angles, validate
 
 DATA = ROOT / "data"
 
@@ -75,7 +75,7 @@ def test_a_killed_run_leaves_whole_files_and_resumes_to_the_same_results(hand, t
     data = lab(tmp_path, 8)
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(out), "--jobs", "1"],
+        [sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(out), "--jobs", "1"],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True,
     )
     for _ in range(3):  # let three recordings finish, then kill in the middle of the fourth
@@ -85,7 +85,7 @@ def test_a_killed_run_leaves_whole_files_and_resumes_to_the_same_results(hand, t
     process.wait()
     assert out.is_dir() and not (out / "summary.csv").exists()
     check_complete(out)
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(out), "--resume"],
+    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(out), "--resume"],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stdout.count("resumed (up to date)") >= 3
@@ -95,7 +95,7 @@ def test_a_killed_run_leaves_whole_files_and_resumes_to_the_same_results(hand, t
     assert result_files(out) == result_files(tmp_path / "uninterrupted")
     # --force redoes everything; a changed input is not taken as up to date.
     (data / "take00.csv").write_text((data / "take00.csv").read_text().replace("0.000000,", "0.0000000,", 1))
-    again = subprocess.run([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(out), "--resume"],
+    again = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(out), "--resume"],
                            capture_output=True, text=True)
     assert again.stdout.count("resumed (up to date)") == 7 and "take00.csv: ok in" in again.stdout
 

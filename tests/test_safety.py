@@ -17,7 +17,7 @@ DATA = ROOT / "data"
 
 
 def run(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "handdyn", *map(str, args)], capture_output=True, text=True, cwd=cwd)
 
 
 def lab(tmp_path, names=("subject1.csv",)):
@@ -145,7 +145,7 @@ def test_ctrl_c_cancels_queued_work_and_exits_130_at_once(tmp_path):
     import psutil
 
     data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(8)))
-    process = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out",
+    process = subprocess.Popen([sys.executable, "-m", "handdyn", "validate", str(data), "--out",
                                 str(tmp_path / "out"), "--jobs", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, cwd=ROOT)
     first = process.stdout.readline()
@@ -199,11 +199,11 @@ def test_inputs_are_bounded(tmp_path):
 
     data = lab(tmp_path)
     env = dict(os.environ, HANDDYN_MAX_ROWS="100")
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "angles", str(data / "subject1.csv"), "--out",
+    done = subprocess.run([sys.executable, "-m", "handdyn", "angles", str(data / "subject1.csv"), "--out",
                            str(tmp_path / "a.csv")], capture_output=True, text=True, cwd=ROOT, env=env)
     assert one_line_exit_2(done) and "more than 100 rows" in done.stderr
     env = dict(os.environ, HANDDYN_MAX_INPUT_MB="0")
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "inspect", str(data / "subject1.csv")],
+    done = subprocess.run([sys.executable, "-m", "handdyn", "inspect", str(data / "subject1.csv")],
                           capture_output=True, text=True, cwd=ROOT, env=env)
     assert one_line_exit_2(done) and "HANDDYN_MAX_INPUT_MB" in done.stderr
 
@@ -229,7 +229,7 @@ def test_a_broken_pipe_exits_non_zero():
     read, write = os.pipe()
     os.close(read)  # closed before handdyn writes: every write fails with EPIPE, deterministically
     try:
-        done = subprocess.run([sys.executable, "-m", "pipelines.cli", "info"], stdout=write, stderr=subprocess.PIPE,
+        done = subprocess.run([sys.executable, "-m", "handdyn", "info"], stdout=write, stderr=subprocess.PIPE,
                               text=True, cwd=ROOT)
     finally:
         os.close(write)
@@ -248,7 +248,7 @@ def test_force_does_not_overwrite_a_passive_file_nobody_named(tmp_path):
 def test_two_concurrent_runs_into_one_folder_one_exits_2(tmp_path):
     data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(6)))
     out = tmp_path / "out"
-    first = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out", str(out), "--jobs", "1"],
+    first = subprocess.Popen([sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(out), "--jobs", "1"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     assert first.stdout.readline().startswith("[1/6]")
     second = run("validate", data, "--out", out, "--force")
@@ -263,7 +263,7 @@ def test_workers_die_with_a_killed_validate(tmp_path):
     import psutil
 
     data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(8)))
-    process = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "validate", str(data), "--out",
+    process = subprocess.Popen([sys.executable, "-m", "handdyn", "validate", str(data), "--out",
                                 str(tmp_path / "out"), "--jobs", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, cwd=ROOT)
     assert process.stdout.readline().startswith("[1/8]")

@@ -27,7 +27,7 @@ def test_the_synthetic_subjects_sizes_are_measured(subject):
 
 def test_the_scaled_urdf_has_scaled_lengths_and_masses(tmp_path):
     out = tmp_path / "s4.urdf"
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "scale", ROOT / "data" / "subject4.csv", "--out", out],
+    done = subprocess.run([sys.executable, "-m", "handdyn", "scale", ROOT / "data" / "subject4.csv", "--out", out],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     _, ratios = subject_urdf(ROOT / "data" / "subject4.csv")
@@ -43,7 +43,7 @@ def test_the_scaled_urdf_has_scaled_lengths_and_masses(tmp_path):
     subject = handdyn.load_hand(out)
     assert subject.joint_names == handdyn.JOINT_NAMES and subject.parameters is None
     heavy = tmp_path / "s4_70kg.urdf"
-    assert subprocess.run([sys.executable, "-m", "pipelines.cli", "scale", ROOT / "data" / "subject4.csv", "--out", heavy,
+    assert subprocess.run([sys.executable, "-m", "handdyn", "scale", ROOT / "data" / "subject4.csv", "--out", heavy,
                            "--body-mass", "70"], capture_output=True).returncode == 0
     assert handdyn.load_hand(heavy).total_mass == pytest.approx(HAND_MASS_FRACTION * 70)
 
@@ -53,7 +53,7 @@ def test_validate_scaled_compares_both_ways(tmp_path):
     data.mkdir()
     shutil.copy(ROOT / "data" / "subject5.csv", data)
     out = tmp_path / "out"
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "validate", data, "--out", out, "--scaled"],
+    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", data, "--out", out, "--scaled"],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     for name in ("subject.urdf", "expected.csv", "torques.csv", "simulated.csv", "metrics.csv"):

@@ -11,7 +11,7 @@ import handdyn.dynamics as dynamics
 from handdyn.dynamics import joint_derivatives
 from handdyn.interpolation import Interpolant, interpolate_at, quintic_hermite
 from handdyn.passive import load_passive
-from pipelines.verification import expected_kinematics, load_config
+from handdyn.pipelines.verification import expected_kinematics, load_config
 
 
 def test_akima_equals_scipy_including_flat_and_degenerate_series():

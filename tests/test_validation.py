@@ -16,11 +16,11 @@ MEASURED = ["thumb_tmc", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "ind
 
 
 def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "pipelines.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "handdyn", *map(str, args)], capture_output=True, text=True, cwd=cwd)
 
 
 def test_sample_data_is_what_its_script_makes(tmp_path):
-    from pipelines.make_sample_data import main
+    from handdyn.pipelines.make_sample_data import main
 
     assert main([str(tmp_path)]) == 0
     for k in range(1, 7):
@@ -125,7 +125,7 @@ def _outputs(folder):
 def test_parallel_and_dask_runs_give_the_serial_results(hand, tmp_path):
     from dask.distributed import LocalCluster
 
-    from pipelines.validation import validate
+    from handdyn.pipelines.validation import validate
 
     data = tmp_path / "lab"
     data.mkdir()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from paper_values import JOINTS, pinch_posture_rad
-from pipelines.cli import main
-from pipelines.verification import expected_kinematics, load_config, run_verification, sigmoid_signal
+from handdyn.cli import main
+from handdyn.pipelines.verification import expected_kinematics, load_config, run_verification, sigmoid_signal
 
 
 def _kinematics(reading, **changes):

@@ -41,7 +41,7 @@ def assert_hand_drawn(png, min_digits=4, min_pixels=150):
 
 
 def test_offline_animation_of_the_verification_motion(hand, tmp_path):
-    from pipelines.verification import expected_kinematics, load_config
+    from handdyn.pipelines.verification import expected_kinematics, load_config
 
     expected = expected_kinematics(hand, load_config()["kinematics"])
     viewer = HandViewer(hand)
@@ -83,7 +83,7 @@ def test_the_pinch_posture_and_an_overlay_are_drawn(hand, tmp_path):
 def test_handdyn_view_serves_a_page_the_browser_loads_and_stops_cleanly(tmp_path):
     before = set(_meshcat_servers())
     process = subprocess.Popen(
-        [sys.executable, "-m", "pipelines.cli", "view", "--posture", "lateral_pinch"],
+        [sys.executable, "-m", "handdyn", "view", "--posture", "lateral_pinch"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )
     try:
@@ -110,11 +110,11 @@ def _meshcat_servers():
 
 def test_view_html_from_the_command_line(tmp_path):
     out = tmp_path / "pinch.html"
-    done = subprocess.run([sys.executable, "-m", "pipelines.cli", "view", "--posture", "lateral_pinch", "--html", out],
+    done = subprocess.run([sys.executable, "-m", "handdyn", "view", "--posture", "lateral_pinch", "--html", out],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "plays offline" in done.stdout and out.stat().st_size > 100_000
-    again = subprocess.run([sys.executable, "-m", "pipelines.cli", "view", "--html", out], capture_output=True, text=True)
+    again = subprocess.run([sys.executable, "-m", "handdyn", "view", "--html", out], capture_output=True, text=True)
     assert again.returncode == 2 and "--force" in again.stderr
 
 
@@ -123,7 +123,7 @@ def test_the_live_viewer_listens_on_loopback_only_and_dies_with_handdyn():
     import psutil
 
     before = set(_meshcat_servers())
-    process = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "view", "--posture", "lateral_pinch"],
+    process = subprocess.Popen([sys.executable, "-m", "handdyn", "view", "--posture", "lateral_pinch"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = process.stdout.readline()

@@ -55,7 +55,7 @@ def _load_hand(args):
 
 
 def cmd_verify(args) -> int:
-    from pipelines.verification import verify
+    from handdyn.pipelines.verification import verify
 
     hand = _load_hand(args)
     result, files = verify(hand, args.out, overwrite=args.force, config_path=args.config, posture=args.posture)
@@ -273,7 +273,7 @@ def _check_smoothing_hz(args) -> None:
 
 def cmd_validate(args) -> int:
     with _collector_paused():  # the imports allocate much and free little: a tenth of their time
-        from pipelines.validation import validate
+        from handdyn.pipelines.validation import validate
 
     _check_smoothing_hz(args)
 
@@ -298,7 +298,7 @@ def cmd_validate(args) -> int:
 
 def _measurement_config(args) -> dict:
     """The validation config with the command line's measurement options applied."""
-    from pipelines.validation import load_config
+    from handdyn.pipelines.validation import load_config
 
     _check_smoothing_hz(args)
 
@@ -316,7 +316,7 @@ def cmd_angles(args) -> int:
     from handdyn.files import check_writable
     from handdyn.markerset import resolve_mapping
     from handdyn.protocols import load_protocol
-    from pipelines.validation import measure_file
+    from handdyn.pipelines.validation import measure_file
 
     out = check_writable(args.out, args.force)
     check_not_input(out, [args.recording])
@@ -363,7 +363,7 @@ def cmd_ik(args) -> int:
     from handdyn.files import atomic_output, atomic_write_text, check_writable, spreadsheet_safe
     from handdyn.ik import ik_from_recording
     from handdyn.markerset import resolve_mapping
-    from pipelines.validation import load_config
+    from handdyn.pipelines.validation import load_config
 
     if args.residual_mm is not None and not args.residual_mm > 0:
         raise InputError(f"--residual-mm {args.residual_mm}: expected a positive distance in mm")
@@ -472,7 +472,7 @@ def cmd_view(args) -> int:
     if args.trajectory is not None:
         trajectory = read_csv(args.trajectory, "rad", hand.joint_names, 2)
     elif args.posture is None:
-        from pipelines.verification import expected_kinematics, load_config
+        from handdyn.pipelines.verification import expected_kinematics, load_config
 
         trajectory = expected_kinematics(hand, load_config()["kinematics"])
     if args.overlay is not None:
@@ -524,12 +524,30 @@ def _measurement_options(p) -> None:
                    help="zero-lag Butterworth low-pass at this cut-off instead of the paper's spline p = 0.998")
 
 
+def _version_line() -> str:
+    """handdyn's version and the engines it runs on (from the installed metadata: no imports)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from handdyn import __version__
+
+    try:
+        pinocchio = version("pin")
+    except PackageNotFoundError:
+        pinocchio = "not installed"
+    try:
+        native = f"handdyn-native {version('handdyn-native')}"
+    except PackageNotFoundError:
+        native = "no handdyn-native (the Python RK4 loop)"
+    return f"handdyn {__version__} (Pinocchio {pinocchio}, {native})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handdyn",
         description="Biomechanics of the hand on Pinocchio: torques from joint angles, simulation "
         "from torques, and the lateral-pinch verification. SI units in files (s, rad, N m).",
     )
+    parser.add_argument("--version", action="version", version=_version_line())
     parser.add_argument("--urdf", help="hand model URDF (default: the packaged right_hand.urdf)")
     parser.add_argument("--model", choices=("default", "motionview", "tmc2"),
                         help="a packaged model: default (the paper's planar digits), motionview (built from the "

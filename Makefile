@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test demo verify urdf motionview-urdf bench install clean
+.PHONY: test test-fast lint demo verify urdf motionview-urdf bench install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,16 @@ $(STAMP): $(BIN)/python pyproject.toml native/pyproject.toml native/CMakeLists.t
 
 install: $(STAMP)
 
-test: $(STAMP)
+test: lint
 	$(BIN)/python -m pytest
+
+# The unit tests without the end-to-end and browser runs (a minute instead of five).
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow and not browser"
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 demo: $(STAMP)
 	$(BIN)/handdyn validate data --out out/validation --force

@@ -172,15 +172,15 @@ def forward_table(hand, reading: str, repeats: int, with_mujoco: bool) -> list[d
         fixed = handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=stride)
         if error(fixed.q.values) <= accuracy:
             row("handdyn simulate, fixed RK4 at its best", f"stride {stride}: {fixed.steps} steps",
-                best_seconds(lambda: handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=stride), repeats),
+                best_seconds(lambda s=stride: handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=s), repeats),
                 fixed.evaluations, error(fixed.q.values))
             break
     for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
         adaptive = handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive", rtol=rtol, atol=rtol * 1e-2)
         if error(adaptive.q.values) <= TOLERANCE:
             row("handdyn simulate, adaptive DOP853", f"rtol {rtol:g}",
-                best_seconds(lambda: handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive", rtol=rtol,
-                                                      atol=rtol * 1e-2), repeats), adaptive.evaluations,
+                best_seconds(lambda r=rtol: handdyn.simulate(hand, t, tau, q0, v0, integrator="adaptive", rtol=r,
+                                                             atol=r * 1e-2), repeats), adaptive.evaluations,
                 error(adaptive.q.values))
             break
     if with_mujoco:
@@ -190,7 +190,7 @@ def forward_table(hand, reading: str, repeats: int, with_mujoco: bool) -> list[d
             steps, err = fewest(lambda n: mj.run(*mj.prepare(n)), end_error, target)
             state, control = mj.prepare(steps)
             row(f"MuJoCo mujoco.rollout, RK4 (at {label})", f"{steps} steps",
-                best_seconds(lambda: mj.run(state, control), repeats), 4 * steps, err)
+                best_seconds(lambda s=state, c=control: mj.run(s, c), repeats), 4 * steps, err)
         equal = rows[-1]["seconds"]
         for r in rows:
             r["vs_mujoco_equal_accuracy"] = r["seconds"] / equal
@@ -309,7 +309,8 @@ def extension_table(hand, repeats: int) -> list[dict]:
 
 
 def _cohort_trial(path: str) -> float:
-    from handdyn.pipelines.validation import _worker_hand, load_config as validation_config, validate_recording
+    from handdyn.pipelines.validation import _worker_hand, validate_recording
+    from handdyn.pipelines.validation import load_config as validation_config
 
     result = validate_recording(_worker_hand(None), Path(path), validation_config(), None)
     assert result.ok, result.error

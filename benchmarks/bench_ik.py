@@ -17,8 +17,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-import handdyn  # noqa: E402
 import synthetic_hand  # noqa: E402
+
+import handdyn  # noqa: E402
 from handdyn.calibration import calibrate  # noqa: E402
 from handdyn.ik import MarkerIK, smooth_markers  # noqa: E402
 

@@ -68,7 +68,7 @@ class Geometry:
     lengths: dict[str, float]
 
     @classmethod
-    def of(cls, hand) -> "Geometry":
+    def of(cls, hand) -> Geometry:
         import pinocchio as pin
 
         data = hand.model.createData()
@@ -203,12 +203,12 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
     visible = visible_all[picked]
     k_frames, m = targets.shape[0], len(names)
     segments = [s for _, chain in DIGIT_CHAINS.values() for s in chain]
-    digit_of = {}
+    digit_of: dict[str, tuple[str, int]] = {}
     for name in names:
-        link = marker_set[name].link
+        body = marker_set[name].link
         for digit, (_, chain) in DIGIT_CHAINS.items():
-            if link in chain:
-                digit_of[name] = (digit, chain.index(link))
+            if body in chain:
+                digit_of[name] = (digit, chain.index(body))
     nominal = {}
     for name in names:
         offset = marker_set[name].offset * scale
@@ -269,7 +269,7 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
                 at_joint[(digit, link)] = name
             elif np.isclose(marker_set[name].offset[0], generic_tip):
                 at_joint[(digit, link + 1)] = name
-    for k, segment in enumerate(segments):
+    for k, _segment in enumerate(segments):
         digit = "index" if k < 3 else "thumb"
         link = k % 3
         a, b = at_joint.get((digit, link)), at_joint.get((digit, link + 1))
@@ -317,7 +317,7 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
     error = np.linalg.norm(model_points(fit.x) - targets, axis=2)
     error[~visible] = np.nan
     per_marker = {n: float(np.sqrt(np.nanmean(error[:, i] ** 2))) for i, n in enumerate(names)}
-    worst = max(per_marker, key=per_marker.get)
+    worst = max(per_marker, key=lambda n: per_marker[n])
     fitted = {n: ModelMarker(n, marker_set[n].link, offsets[n] if n in offsets else marker_set[n].offset, marker_set[n].weight)
               for n in marker_set}
     return Calibration(

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from handdyn.options import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, min_samples_for
 from handdyn.errors import HanddynError, InputError, printable
 from handdyn.files import check_not_input
+from handdyn.options import DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, min_samples_for
 
 EXIT_BAD_INPUT = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a command killed by a closed pipe
@@ -125,7 +125,7 @@ def cmd_torques(args) -> int:
     torques.write_csv(out)
     what = "active joint torques" if passive is not None else "joint torques"
     print(f"wrote {out}: {len(torques)} samples x {len(torques.names)} {what} [N m]")
-    if passive is not None:
+    if passive is not None and passive_out is not None:
         passive_torques(hand, kinematics.time, kinematics, passive, args.derivatives).write_csv(passive_out)
         print(f"wrote {passive_out}: the passive joint torques [N m]")
     return 0
@@ -255,7 +255,8 @@ def cmd_info(args) -> int:
         return 0
     print(f"model: {hand.urdf_path}")
     print(f"{hand.nq} joints, total moving + fixed mass {hand.total_mass * 1e3:.1f} g; gravity off by default")
-    header = f"{'joint':<12} {'segment':<18} {'limits [deg]':>15} {'mass [g]':>9} {'CoM x,y,z [mm]':>22} {'Ixx,Iyy,Izz [kg mm^2]':>26}"
+    header = (f"{'joint':<12} {'segment':<18} {'limits [deg]':>15} {'mass [g]':>9} {'CoM x,y,z [mm]':>22} "
+              f"{'Ixx,Iyy,Izz [kg mm^2]':>26}")
     print(header)
     print("-" * len(header))
     for r in rows:
@@ -315,8 +316,8 @@ def _measurement_config(args) -> dict:
 def cmd_angles(args) -> int:
     from handdyn.files import check_writable
     from handdyn.markerset import resolve_mapping
-    from handdyn.protocols import load_protocol
     from handdyn.pipelines.validation import measure_file
+    from handdyn.protocols import load_protocol
 
     out = check_writable(args.out, args.force)
     check_not_input(out, [args.recording])
@@ -373,7 +374,7 @@ def cmd_ik(args) -> int:
         if path is not None:
             check_not_input(path, [args.recording] + ([args.calibration] if args.calibration else []))
     html_out = check_writable(args.html, args.force) if args.html else None
-    subject_out = None
+    subject_out: list[Path] = []
     if not args.no_calibration:
         subject_out = [check_writable(out.with_suffix(".subject.urdf"), args.force),
                        check_writable(out.with_suffix(".markers.toml"), args.force)]
@@ -396,6 +397,8 @@ def cmd_ik(args) -> int:
     angles.write_csv(out)
     if errors_out is not None:
         import csv
+
+        assert result.marker_errors is not None  # every IK run measures its markers' errors
 
         with atomic_output(errors_out) as handle:
             writer = csv.writer(handle, lineterminator="\n")
@@ -423,6 +426,7 @@ def cmd_ik(args) -> int:
         from handdyn.viewer import HandViewer
 
         viewer = HandViewer(load_hand(subject_out[0]) if result.calibration is not None else hand)
+        assert result.fitted_markers is not None and result.solver is not None  # kept by every IK run
         viewer.animate(angles.time, angles, markers=markers_in_palm(result, result.fitted_markers, result.solver))
         viewer.save_html(html_out, title=f"handdyn ik, {Path(args.recording).name}: measured (red) and model (green) markers")
         print(f"wrote {html_out}: the fitted hand with measured (red) and model (green) markers and their residuals")
@@ -711,7 +715,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except HanddynError as error:
-        print(f"handdyn {args.command}: error: {printable(error)}", file=sys.stderr)
+        print(f"handdyn {args.command}: error: {printable(str(error))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except MemoryError:
         print(f"handdyn {args.command}: error: out of memory: the input is too large for this machine", file=sys.stderr)

@@ -21,11 +21,15 @@ from scipy.interpolate import Akima1DInterpolator, make_interp_spline
 from handdyn.errors import InputError, SimulationError
 from handdyn.hand import Hand
 from handdyn.interpolation import Interpolant, quintic_hermite
-from handdyn.timeseries import TimeSeries, check_time
-
 from handdyn.options import (  # noqa: F401 (re-exported: the choices belong to these functions)
-    DEFAULT_TOLERANCE, DERIVATIVE_SCHEMES, INTEGRATORS, INTERPOLATIONS, SPLINE_DEGREE, min_samples_for,
+    DEFAULT_TOLERANCE,
+    DERIVATIVE_SCHEMES,
+    INTEGRATORS,
+    INTERPOLATIONS,
+    SPLINE_DEGREE,
+    min_samples_for,
 )
+from handdyn.timeseries import TimeSeries, check_time
 
 # RNEA batches below this size run in one thread: thread start-up costs more than it saves.
 PARALLEL_MIN_BATCH = 2000
@@ -226,6 +230,8 @@ class _Knots:
     def at(self, time: np.ndarray):
         """Angles and velocities at ``time``: the quintic Hermite through (q, v, a) at the knots,
         O(h^6) between them, so the output is as accurate as the steps."""
+        if self.a is None:
+            raise ValueError("this run kept no accelerations: it was not run for dense output")
         angles = quintic_hermite(self.time, self.q, self.v, self.a)
         return angles(time), angles(time, 1)
 
@@ -467,6 +473,7 @@ def _auto_rk4(dynamics: _Dynamics, torque, q0, v0, tolerance: float, names, max_
             richardson = np.inf  # too coarse to stay finite
         estimate = max(richardson, predicted)
         if estimate <= goal:
+            assert fine is not None  # a finite estimate comes from a finished run
             q, v = fine.at(time)
             return q, v, evaluations, steps, estimate
         factor = 2.0 if not np.isfinite(estimate) else max(1.5, SAFETY * (estimate / goal) ** 0.25)
@@ -662,7 +669,8 @@ def simulate_many(
     names = hand.joint_names
     limit = max_steps or max(10_000, 16 * (time.size - 1))
     inverse_inertia = _inverse_inertia(hand.model, q0[0])
-    q, v, evaluations, steps, estimate = _auto_rk4(dynamics, _Input(time, stacked, interpolation, batched=True), q0, v0, tolerance,
+    torque = _Input(time, stacked, interpolation, batched=True)
+    q, v, evaluations, steps, estimate = _auto_rk4(dynamics, torque, q0, v0, tolerance,
                                                    names, limit, inverse_inertia)
     return [
         SimulationResult(TimeSeries(time, q[:, b], names, "rad"), TimeSeries(time, v[:, b], names, "rad/s"),

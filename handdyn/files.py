@@ -30,7 +30,7 @@ def atomic_output(path: str | Path, mode: str = "w"):
     fd, tmp = tempfile.mkstemp(prefix=f"{TEMP_PREFIX}{path.name}.", suffix=".part", dir=path.parent)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual permissions
     try:
-        with os.fdopen(fd, mode, **({"newline": ""} if "b" not in mode else {})) as handle:
+        with os.fdopen(fd, mode, newline=None if "b" in mode else "") as handle:
             yield handle
         os.replace(tmp, path)
     except BaseException:

@@ -140,7 +140,7 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
         packaged = {default_urdf_path().resolve(), default_urdf_path(MODELS["tmc2"]).resolve()} \
             if default_urdf_path(MODELS["tmc2"]).is_file() else {default_urdf_path().resolve()}
         parameters = table if path.resolve() in packaged else None
-        digits = dict(DIGIT_JOINTS)
+        digits: dict[str, tuple[str, ...]] = dict(DIGIT_JOINTS)
         # Joints beyond the 15 (the motionview model's unactuated thumb_tmc_2) hold 0 in a posture.
         order = [names.index(n) for n in JOINT_NAMES]
         postures = {}

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +26,9 @@ from handdyn.errors import InputError
 from handdyn.hand import Hand
 from handdyn.model_markers import add_marker_frames, load_marker_set
 from handdyn.timeseries import TimeSeries
+
+if TYPE_CHECKING:
+    from handdyn.calibration import Calibration
 
 MAX_ITERATIONS = 100
 STEP_TOLERANCE = 1e-12
@@ -51,8 +55,8 @@ class IKResult:
     worst_error: np.ndarray
     iterations: np.ndarray
     scale: float = 1.0
-    calibration: object = None  # a handdyn.calibration.Calibration when the subject was calibrated
-    solver: object = None       # the MarkerIK that fitted it, and the markers it fitted
+    calibration: Calibration | None = None  # when the subject was calibrated
+    solver: MarkerIK | None = None          # the MarkerIK that fitted it, and the markers it fitted
     fitted_markers: dict | None = None
     marker_errors: np.ndarray | None = None  # (N, markers) distance model - measured [m], NaN where unseen
     marker_names: tuple = ()
@@ -142,7 +146,7 @@ class MarkerIK:
         residual, _ = self._residual(q, targets, visible)
         cost = float(np.sum(residual**2))
         iterations = 0
-        for iterations in range(1, MAX_ITERATIONS + 1):
+        for iterations in range(1, MAX_ITERATIONS + 1):  # noqa: B007 (the count is returned)
             pin.computeJointJacobians(self.model, self.data, q)
             jac = np.vstack([
                 pin.getFrameJacobian(self.model, self.data, self.frame_ids[n], pin.LOCAL_WORLD_ALIGNED)[:3, cols]
@@ -218,7 +222,7 @@ class MarkerIK:
                         marker_errors=scale * per_marker, marker_names=tuple(self.names))
 
 
-def markers_in_palm(result: IKResult, measured: dict[str, np.ndarray], solver: "MarkerIK") -> dict:
+def markers_in_palm(result: IKResult, measured: dict[str, np.ndarray], solver: MarkerIK) -> dict:
     """Measured and model markers in the palm frame, per frame: name -> (measured, model) (N, 3)
     [m], for drawing them on the fixed-base hand (handdyn.viewer)."""
     out = {}
@@ -330,9 +334,8 @@ def ik_from_recording(
     """
     from dataclasses import replace
 
-    from handdyn.recordings import read_recording
-
     from handdyn.model_markers import calibration_priors, packaged_marker_set
+    from handdyn.recordings import read_recording
 
     recording = read_recording(path)
     if protocol not in (None, "paper") and marker_set is None:

@@ -33,6 +33,7 @@ def start(host: str = "127.0.0.1") -> tuple[subprocess.Popen, str, str]:
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                                preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None)
     urls = {}
+    assert process.stdout is not None  # opened as a pipe above
     for line in process.stdout:
         match = re.match(r"^(zmq_url|web_url)=(.*)$", line.strip())
         if match:

@@ -58,7 +58,8 @@ def limit_excess(values: np.ndarray, lower: float, upper: float) -> float:
     return float(max(0.0, lower - np.min(values), np.max(values) - upper))
 
 
-def compare(expected: TimeSeries, obtained: TimeSeries, limits: dict[str, tuple[float, float]] | None = None) -> list[JointMetrics]:
+def compare(expected: TimeSeries, obtained: TimeSeries,
+            limits: dict[str, tuple[float, float]] | None = None) -> list[JointMetrics]:
     """Metrics for every channel of ``expected`` (``obtained`` must hold the same channels).
 
     ``limits``: joint -> (lower, upper) in [rad], for the limit-excess warning.

@@ -54,7 +54,7 @@ def calibration_priors(path: str | Path | None = None):
     section = table.get("calibration", {})
     defaults = Priors()
     try:
-        rest = float(section.get("rest_sd_deg", np.degrees(defaults.rest_sd_rad)))
+        rest = float(section.get("rest_sd_deg", np.degrees(defaults.rest_sd_rad or 0.0)))
         return Priors(length_sd=float(section.get("length_sd", defaults.length_sd)),
                       centre_sd_m=float(section.get("centre_sd_m", defaults.centre_sd_m)),
                       offset_sd_m=float(section.get("offset_sd_m", defaults.offset_sd_m)),

@@ -73,7 +73,9 @@ KG_MM2 = 1e-6
 
 def _split(args: str) -> list[str]:
     """Top-level comma-separated arguments (commas inside parentheses or backticks kept)."""
-    out, depth, tick, current = [], 0, False, []
+    out: list[str] = []
+    current: list[str] = []
+    depth, tick = 0, False
     for ch in args:
         if ch == "`":
             tick = not tick
@@ -125,7 +127,7 @@ class Mdl:
     _frame_cache: dict = field(default_factory=dict)
 
     @classmethod
-    def read(cls, path: str | Path) -> "Mdl":
+    def read(cls, path: str | Path) -> Mdl:
         path = Path(path)
         if not path.is_file():
             raise InputError("no such MotionView model file", path=str(path))
@@ -230,7 +232,7 @@ class Mdl:
             if np.linalg.norm(b) < 1e-12:
                 raise _Incomplete
             b = _unit(b)
-            columns = [None, None, None]
+            columns: list[np.ndarray] = [a, a, a]  # placeholders: the three are set below
             columns[first], columns[second] = a, b
             third = 3 - first - second
             # Right-handed: x = y cross z, y = z cross x, z = x cross y.

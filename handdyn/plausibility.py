@@ -35,7 +35,7 @@ class Limits:
     hand_size: tuple[float, float]
 
     @classmethod
-    def from_config(cls, table: dict, leon_range) -> "Limits":
+    def from_config(cls, table: dict, leon_range) -> Limits:
         return cls(
             ranges_rad={joint: (np.radians(lo), np.radians(hi)) for joint, (lo, hi) in table["ranges_deg"].items()},
             tmc_excursion_rad=float(leon_range[1] - leon_range[0]),

@@ -226,7 +226,7 @@ def find_protocol_markers(
                              path=str(recording.path))
         chosen = present[0] if present else "right"
     else:
-        chosen = sides[0] if templated else None
+        chosen = sides[0] if templated else None  # type: ignore[assignment]  # None: the untemplated attempt
     found, labels, missing = attempts[chosen]
     return FoundMarkers(found, labels, missing, chosen if templated else _side_of_labels(labels.values()))
 

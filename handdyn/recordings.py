@@ -134,8 +134,8 @@ def regular_time(
         raise InputError("a frame has no valid time", path=where)
     period = 1.0 / frame_rate
     tolerance = 0.5 * resolution * (1 + 1e-9) + FRAME_RATE_TOLERANCE * period
-    numbered = frames is not None and np.all(np.isfinite(frames)) and np.all(frames == np.round(frames))
-    if numbered:
+    numbered = frames is not None and bool(np.all(np.isfinite(frames)) and np.all(frames == np.round(frames)))
+    if frames is not None and numbered:
         step = np.diff(frames)
         bad = np.flatnonzero(step != 1)
         if bad.size:
@@ -147,7 +147,7 @@ def regular_time(
                     path=where,
                 )
             numbered = False  # frame numbers that repeat or go back: trust the time column alone
-    index = frames - frames[0] if numbered else np.arange(time.size, dtype=float)
+    index = frames - frames[0] if frames is not None and numbered else np.arange(time.size, dtype=float)
     offset = time - index * period
     start = 0.5 * (offset.max() + offset.min())
     deviation = np.abs(offset - start)
@@ -336,6 +336,7 @@ def read_motive_csv(path: str | Path) -> Recording:
     rotation_type = meta.get("Rotation Type", "Quaternion")
     for name, entry in rigid.items():
         axes_found = set(entry["Rotation"])
+        order: tuple[str, ...]
         if axes_found == {"X", "Y", "Z", "W"}:
             order = ("X", "Y", "Z", "W")
         elif axes_found <= {"X", "Y", "Z"}:

@@ -65,7 +65,7 @@ class Pose:
     origin: np.ndarray
     rotation: np.ndarray
 
-    def relative_to(self, parent: "Pose") -> "Pose":
+    def relative_to(self, parent: Pose) -> Pose:
         return Pose(
             parent.rotation.T @ (self.origin - parent.origin), parent.rotation.T @ self.rotation
         )

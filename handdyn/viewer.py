@@ -25,9 +25,9 @@ from pathlib import Path
 
 import meshcat
 import meshcat.transformations as tf
+import msgpack
 import numpy as np
 import pinocchio as pin
-import msgpack
 import umsgpack
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 from meshcat.servers.tree import SceneTree, find_node, walk
@@ -192,12 +192,12 @@ def coloured_visual_model(hand: Hand, colours: str = "digits", opacity: float = 
             else:
                 rgba = DIGIT_COLOURS[digit]
                 if type(geometry.geometry).__name__ == "Sphere":  # joints: a darker shade
-                    rgba = tuple(0.6 * c for c in rgba[:3]) + (1.0,)
+                    rgba = (0.6 * rgba[0], 0.6 * rgba[1], 0.6 * rgba[2], 1.0)
         else:
             rgba = tuple(geometry.meshColor)
-        rgba = np.array(rgba, dtype=float)
-        rgba[3] *= opacity
-        geometry.meshColor = rgba
+        colour = np.array(rgba, dtype=float)
+        colour[3] *= opacity
+        geometry.meshColor = colour
     return visual
 
 

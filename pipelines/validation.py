@@ -23,26 +23,24 @@ from pathlib import Path
 import numpy as np
 
 from handdyn.dynamics import joint_derivatives
-from handdyn.errors import HanddynError, InputError
-from handdyn.errors import printable
-from handdyn.files import (TEMP_PREFIX, atomic_output, atomic_write_text, claim_output_dir, inside, output_lock,
-                           spreadsheet_safe)
+from handdyn.errors import HanddynError, InputError, printable
+from handdyn.files import TEMP_PREFIX, atomic_output, atomic_write_text, claim_output_dir, inside, output_lock, spreadsheet_safe
 from handdyn.hand import Hand
 from handdyn.ik import ik_from_recording
-from handdyn.scaling import subject_urdf
 from handdyn.marker_angles import MEASURED_JOINTS
+from handdyn.markerset import DEFAULT_MAX_GAP, resolve_mapping
 from handdyn.measure import Measurement, Smoothing, measure
 from handdyn.metrics import JointMetrics
-from handdyn.markerset import DEFAULT_MAX_GAP, resolve_mapping
+from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
 from handdyn.plausibility import Limits
-from handdyn.protocols import load_protocol
 from handdyn.plots import save_joints_figure
+from handdyn.protocols import load_protocol
 from handdyn.recordings import RECORDING_SUFFIXES, read_recording
 from handdyn.report import image, link, paragraph, table, write_report
-from handdyn.viewer import animation_html
+from handdyn.scaling import subject_urdf
 from handdyn.signals import SmoothingSpline, normalise_to_range
 from handdyn.timeseries import TimeSeries
-from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
+from handdyn.viewer import animation_html
 
 CONFIG_NAME = "validation.toml"
 SUMMARY_COLUMNS = (
@@ -271,10 +269,12 @@ def _within(value: float, bounds) -> bool:
 
 def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, export: str = "none") -> None:
     folder = out / result.name
-    result.angles.write_csv(folder / "angles.csv")
+    run, angles = result.run, result.angles
+    if run is None or angles is None or result.measurement is None:
+        raise ValueError(f"{result.name}: only a finished recording has outputs to write")
+    angles.write_csv(folder / "angles.csv")
     write_measurement_files(result.measurement, folder)
-    write_dynamics_files(result.run, folder)
-    run = result.run
+    write_dynamics_files(run, folder)
     for digit in ("index", "thumb"):
         save_joints_figure(
             folder / f"{digit}.png", run.expected, run.simulation.q, hand.digits[digit],
@@ -284,9 +284,9 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
                    title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
     if result.plane_angles is not None:
         result.plane_angles.write_csv(folder / "plane_angles.csv")
-        save_joints_figure(folder / "methods.png", result.plane_angles, result.angles, MEASURED_JOINTS,
+        save_joints_figure(folder / "methods.png", result.plane_angles, angles, MEASURED_JOINTS,
                            f"{result.name}: plane projection (blue) vs inverse kinematics (red)")
-    if result.scaled_run is not None:
+    if result.scaled_run is not None and result.subject_urdf is not None:
         atomic_write_text(folder / "scaled" / "subject.urdf", result.subject_urdf)
         write_dynamics_files(result.scaled_run, folder / "scaled")
     if export == "opensim":
@@ -469,7 +469,8 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         "Angles follow the paper's marker method; each is smoothed (spline p = 0.998, normalised "
         "abscissa) and normalised to the model's range from the initial pose to the lateral pinch "
         "posture; middle, ring and small fingers follow the index. Torques by RNEA, simulation by ABA "
-        f"starting {'at rest' if config['dynamics'].get('start') == 'rest' else 'in the expected initial state'}. The shipped sample recordings in data/ are synthetic (data/README.md).", "note")]))
+        f"starting {'at rest' if config['dynamics'].get('start') == 'rest' else 'in the expected initial state'}. "
+        "The shipped sample recordings in data/ are synthetic (data/README.md).", "note")]))
     write_report(path, "handdyn validation of the lateral pinch model", sections)
 
 
@@ -507,7 +508,7 @@ def default_output(data_dir: Path) -> Path:
 @dataclass
 class ValidationRun:
     results: list[RecordingResult] = field(default_factory=list)
-    out: Path | None = None
+    out: Path = Path(".")
 
     @property
     def failed(self) -> list[RecordingResult]:
@@ -669,7 +670,8 @@ def _run_tasks(tasks: list[tuple], jobs: int, scheduler: str | None):
         for task in tasks:
             yield process_recording(task)
         return
-    from concurrent.futures import ProcessPoolExecutor, as_completed as completed
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import as_completed as completed
 
     _before_fork()
     pool = ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), initializer=_worker_init)

@@ -40,12 +40,12 @@ from handdyn.dynamics import joint_derivatives
 from handdyn.errors import InputError
 from handdyn.files import claim_output_dir
 from handdyn.hand import Hand
+from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
 from handdyn.plots import plot_expected_vs_obtained, plot_torques, save_figure
 from handdyn.report import image, link, paragraph, table, write_report
-from handdyn.viewer import animation_html
 from handdyn.signals import SmoothingSpline, normalise_to_range, sigmoid
 from handdyn.timeseries import TimeSeries
-from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
+from handdyn.viewer import animation_html
 
 CONFIG_NAME = "verification.toml"
 
@@ -204,8 +204,9 @@ def planar_torque_model(default: Hand, motionview: Hand, inertia: str) -> Hand:
     Table 1's cylinders (``cylinder``) or the MotionView tensors (``motionview``: each body's
     tensor about its centre of mass, turned into the default segment's frame; masses and centres
     of mass stay Table 1's)."""
-    import pinocchio as pin
     from dataclasses import replace
+
+    import pinocchio as pin
 
     if inertia not in INERTIA_CHOICES:
         raise InputError(f"unknown inertia '{inertia}': expected one of {', '.join(INERTIA_CHOICES)}",
@@ -289,8 +290,9 @@ def motionview_readings(default: Hand, motionview: Hand, config: dict) -> list[d
 
 def second_tmc_locked(motionview: Hand) -> Hand:
     """The motionview model with its unactuated thumb_tmc_2 locked at 0 (an ablation)."""
-    import pinocchio as pin
     from dataclasses import replace
+
+    import pinocchio as pin
 
     joint = motionview.model.getJointId(SECOND_TMC)
     model = pin.buildReducedModel(motionview.model, [joint], np.zeros(motionview.nq))

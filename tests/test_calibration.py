@@ -8,12 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import synthetic_hand
 
 import handdyn
 from handdyn.calibration import calibrate
 from handdyn.ik import MarkerIK, ik_from_recording, smooth_markers
-
-import synthetic_hand
 
 ROOT = Path(__file__).resolve().parent.parent
 RECORDINGS = ROOT.parent / "shared" / "recordings"

@@ -6,7 +6,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from paper_values import JOINTS
 
 
@@ -62,7 +61,8 @@ BAD_KINEMATICS = {
     "missing file": (None, "no such file"),
     "wrong first column": ("t,index_mcp\n0,0\n", "expected 'time'"),
     "unknown joint": ("time,index_mcp,pinky_mcp\n" + "".join(f"{k},0,0\n" for k in range(10)), "unknown column 'pinky_mcp'"),
-    "non-monotonic time": ("time,index_mcp\n" + "".join(f"{t},0\n" for t in [0, 1, 2, 1.5, 3, 4, 5, 6]), "line 5: time goes back"),
+    "non-monotonic time": ("time,index_mcp\n" + "".join(f"{t},0\n" for t in [0, 1, 2, 1.5, 3, 4, 5, 6]),
+                           "line 5: time goes back"),
     "duplicated time": ("time,index_mcp\n" + "".join(f"{t},0\n" for t in [0, 1, 2, 2, 3, 4, 5, 6]), "line 5: time repeats"),
     "NaN": ("time,index_mcp\n" + "".join(f"{k},{'nan' if k == 4 else 0}\n" for k in range(10)), "field 'index_mcp': line 6"),
     "text cell": ("time,index_mcp\n" + "".join(f"{k},{'abc' if k == 2 else 0}\n" for k in range(10)), "'abc' is not a number"),
@@ -125,9 +125,9 @@ def test_info_lists_joints_limits_masses_and_inertias():
 
 
 def test_version_from_the_command_and_the_package():
-    import handdyn
-
     from pathlib import Path
+
+    import handdyn
 
     for command in ([str(Path(sys.executable).parent / "handdyn")], [sys.executable, "-m", "handdyn"]):
         done = subprocess.run([*command, "--version"], capture_output=True, text=True)

@@ -13,7 +13,6 @@ import pinocchio as pin
 import pytest
 import sympy as sp
 import yourdfpy
-
 from conftest import ROOT
 from paper_values import DIGIT_SEGMENTS, JOINTS, si
 
@@ -109,7 +108,7 @@ def relative_error(ours, reference):
 @pytest.mark.parametrize("g", [0.0, G])
 def test_rnea_equals_the_euler_lagrange_torques_for_every_digit(hand, g):
     rng = np.random.default_rng(7)
-    for trial in range(3):
+    for _ in range(3):
         _, q, qd, qdd = random_trajectory(rng)
         model = hand.model_with_gravity(g)
         ours = rnea_batch(model, q, qd, qdd)

@@ -11,8 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from handdyn.pipelines.validation import _check_cluster_sees, unseen_paths
 from handdyn.errors import InputError
+from handdyn.pipelines.validation import _check_cluster_sees, unseen_paths
+
+pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parent.parent
 pytest.importorskip("distributed")

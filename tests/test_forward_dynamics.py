@@ -3,9 +3,9 @@
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import example_robot_data_urdf
 
 import handdyn
-from conftest import example_robot_data_urdf
 
 
 def smooth_motion(hand, n=2001, duration=2.0):
@@ -78,7 +78,8 @@ def test_double_pendulum_of_example_robot_data_conserves_energy():
     result = handdyn.simulate(pendulum, t, np.zeros((t.size, 2)), q0, gravity=True, integrator="rk4", substeps=2)
     e = [pin.computeKineticEnergy(model, data, q, v) + pin.computePotentialEnergy(model, data, q)
          for q, v in zip(result.q.values, result.v.values)]
-    assert np.ptp(e) < 1e-6 * abs(pin.computePotentialEnergy(model, data, q0) - pin.computePotentialEnergy(model, data, np.zeros(2)))
+    drop = pin.computePotentialEnergy(model, data, q0) - pin.computePotentialEnergy(model, data, np.zeros(2))
+    assert np.ptp(e) < 1e-6 * abs(drop)
     torques = handdyn.inverse_dynamics(pendulum, t, result.q.values, gravity=True)
     assert np.abs(torques.values[5:-5]).max() < 1e-4  # free fall: RNEA of it needs no torque
 

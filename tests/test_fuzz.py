@@ -10,15 +10,16 @@ import tomllib
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
-
 from conftest import ROOT
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from paper_values import JOINTS
+
 from handdyn.errors import HanddynError
 from handdyn.markerset import load_mapping
+from handdyn.pipelines.common import load_toml
 from handdyn.recordings import read_recording
 from handdyn.timeseries import read_csv
-from paper_values import JOINTS
-from handdyn.pipelines.common import load_toml
 
 CORPUS = ROOT / "tests" / "fuzz_corpus"
 # CI replays one fixed set of examples (a red CI blocks everything); local runs explore new ones.
@@ -29,7 +30,7 @@ MOTIVE = "\n".join([
     "Format Version,1.23,Take Name,t,Capture Frame Rate,120.000000,Export Frame Rate,120.000000,"
     "Rotation Type,Quaternion,Length Units,Millimeters,Coordinate Space,Global",
     "",
-    ",Type,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Marker,Marker,Marker,Marker,Marker,Marker",
+    ",Type" + ",Rigid Body" * 7 + ",Marker" * 6,
     ",Name,Palm,Palm,Palm,Palm,Palm,Palm,Palm,Hand:IE,Hand:IE,Hand:IE,Hand:TE,Hand:TE,Hand:TE",
     ",ID,1,1,1,1,1,1,1,2,2,2,3,3,3",
     ",,Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Position,Position,Position,Position,Position,Position",
@@ -71,7 +72,8 @@ def mangled(draw, text: str) -> bytes:
             joined = "\n".join(lines)
             lines = joined[: draw(st.integers(0, len(joined)))].splitlines()
         elif kind == "delimiter":
-            lines[k] = lines[k].replace(",", draw(st.sampled_from([";", "\t", " ", ",,"]))).replace("\t", draw(st.sampled_from([",", " ", "\t"])))
+            separator, tab = draw(st.sampled_from([";", "\t", " ", ",,"])), draw(st.sampled_from([",", " ", "\t"]))
+            lines[k] = lines[k].replace(",", separator).replace("\t", tab)
         elif kind == "drop_line":
             del lines[k]
         elif kind == "duplicate_line":

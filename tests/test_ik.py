@@ -7,12 +7,12 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
+from paper_values import JOINTS
 from scipy.spatial.transform import Rotation
+from test_marker_angles import write_motive
 
 from handdyn.ik import MarkerIK, ik_from_recording
 from handdyn.model_markers import marker_positions
-from paper_values import JOINTS
-from test_marker_angles import write_motive
 
 OBSERVED = ["thumb_tmc", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"]
 
@@ -82,7 +82,8 @@ def test_with_noise_and_gaps_every_angle_within_half_a_degree(hand, tmp_path):
 def test_handdyn_ik_writes_angles_and_errors(tmp_path):
     data = tmp_path / "ik"
     done = subprocess.run([sys.executable, "-m", "handdyn", "ik", "data/subject2.csv", "--out", data.with_suffix(".csv"),
-                           "--errors", tmp_path / "errors.csv"], capture_output=True, text=True, cwd=str(__import__("conftest").ROOT))
+                           "--errors", tmp_path / "errors.csv"], capture_output=True, text=True,
+                          cwd=str(__import__("conftest").ROOT))
     assert done.returncode == 0, done.stderr
     assert "RMS marker error median" in done.stdout and "worst marker" in done.stdout
     errors = (tmp_path / "errors.csv").read_text().splitlines()

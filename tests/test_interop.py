@@ -6,12 +6,12 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from conftest import ROOT
+from paper_values import JOINTS
+
 from handdyn.opensim import OPENSIM_COORDINATES, read_storage, write_storage, write_trc
 from handdyn.recordings import read_recording
 from handdyn.timeseries import TimeSeries
-from paper_values import JOINTS
 
 
 def test_mot_header_is_opensims_and_round_trips_in_degrees(tmp_path):

@@ -17,23 +17,33 @@ def batch_map(time, y, jerk_sd, noise_sd, p0):
         return slice(3 * k, 3 * k + 3)
 
     # prior on x0: mean (y0, 0, 0), covariance p0
-    a = np.zeros((3, 3 * n)); a[:, block(0)] = np.eye(3)
-    rows.append(a); rhs.append(np.array([y[0], 0.0, 0.0])); weights.append(np.linalg.inv(p0))
+    a = np.zeros((3, 3 * n))
+    a[:, block(0)] = np.eye(3)
+    rows.append(a)
+    rhs.append(np.array([y[0], 0.0, 0.0]))
+    weights.append(np.linalg.inv(p0))
     for k in range(n - 1):
         dt = time[k + 1] - time[k]
         f = np.array([[1, dt, dt * dt / 2], [0, 1, dt], [0, 0, 1]])
         q = jerk_sd**2 * np.array([[dt**5 / 20, dt**4 / 8, dt**3 / 6], [dt**4 / 8, dt**3 / 3, dt**2 / 2],
                                     [dt**3 / 6, dt**2 / 2, dt]])
-        a = np.zeros((3, 3 * n)); a[:, block(k + 1)] = np.eye(3); a[:, block(k)] = -f
-        rows.append(a); rhs.append(np.zeros(3)); weights.append(np.linalg.inv(q))
+        a = np.zeros((3, 3 * n))
+        a[:, block(k + 1)] = np.eye(3)
+        a[:, block(k)] = -f
+        rows.append(a)
+        rhs.append(np.zeros(3))
+        weights.append(np.linalg.inv(q))
     for k in range(n):
         if np.isfinite(y[k]):
-            a = np.zeros((1, 3 * n)); a[0, 3 * k] = 1.0
-            rows.append(a); rhs.append(np.array([y[k]])); weights.append(np.array([[1 / noise_sd**2]]))
+            a = np.zeros((1, 3 * n))
+            a[0, 3 * k] = 1.0
+            rows.append(a)
+            rhs.append(np.array([y[k]]))
+            weights.append(np.array([[1 / noise_sd**2]]))
     # Whitened least squares (better conditioned than the normal equations): rows L^T a, L L^T = W.
     whitened = [np.linalg.cholesky(w).T for w in weights]
-    a = np.vstack([l @ a for l, a in zip(whitened, rows)])
-    b = np.concatenate([l @ b for l, b in zip(whitened, rhs)])
+    a = np.vstack([root @ a for root, a in zip(whitened, rows)])
+    b = np.concatenate([root @ b for root, b in zip(whitened, rhs)])
     return np.linalg.lstsq(a, b, rcond=None)[0].reshape(n, 3)
 
 

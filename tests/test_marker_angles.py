@@ -6,15 +6,15 @@ import math
 import numpy as np
 import pytest
 import yourdfpy
+from conftest import ROOT
+from paper_values import JOINTS
 from scipy.spatial.transform import Rotation
 
-from conftest import ROOT
 from handdyn.errors import InputError
 from handdyn.marker_angles import segment_angle, tmc_angle
 from handdyn.markerset import fill_gaps, find_markers, load_mapping
-from handdyn.recordings import Recording
-from paper_values import JOINTS
 from handdyn.pipelines.validation import smoothed_angles
+from handdyn.recordings import Recording
 
 
 def test_segment_angle_is_the_signed_angle_in_the_joint_plane():

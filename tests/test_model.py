@@ -10,7 +10,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
-
 from conftest import ROOT, SHARED, example_robot_data_urdf
 from paper_values import DIGIT_SEGMENTS, JOINTS, TABLE1, pinch_posture_rad
 
@@ -71,7 +70,7 @@ def test_fixed_metacarpals_have_table1_mass_and_centre_of_mass():
 def test_each_digit_moves_in_one_plane_perpendicular_to_its_segments(hand):
     model, data = hand.model, hand.model.createData()
     rng = np.random.default_rng(1)
-    for trial in range(5):
+    for _ in range(5):
         q = rng.uniform(-0.5, 1.0, 15)
         pin.forwardKinematics(model, data, q)
         for digit in DIGIT_SEGMENTS:

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from paper_values import JOINTS
 
 import handdyn
-from paper_values import JOINTS
 
 ROOT = Path(__file__).resolve().parent.parent
 MDL = next(iter(sorted((ROOT.parent / "shared" / "reference" / "motionview").glob("*.mdl"))), None) \
@@ -140,6 +140,7 @@ def test_verify_on_the_motionview_model_reproduces_table_2(tmp_path):
     mean end-point difference within 1 percentage point of the paper's 1.90 %, and at least 8 of
     the 15 joints within 1 pp of Table 2's own values."""
     from paper_values import TABLE2
+
     from handdyn.cli import main
 
     assert main(["--model", "motionview", "verify", "--out", str(tmp_path / "v")]) == 0

@@ -6,17 +6,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from conftest import ROOT
+from paper_values import JOINTS, TABLE1
 
 import handdyn
-from conftest import ROOT
 from handdyn.passive import PassiveElements, load_passive
-from paper_values import JOINTS, TABLE1
 
 SINGLE_JOINT = """<?xml version="1.0"?>
 <robot name="one">
   <link name="base"/>
   <link name="bar">
-    <inertial><origin xyz="0.02 0 0"/><mass value="0.01"/><inertia ixx="1e-7" ixy="0" ixz="0" iyy="2e-6" iyz="0" izz="2e-6"/></inertial>
+    <inertial><origin xyz="0.02 0 0"/><mass value="0.01"/>
+      <inertia ixx="1e-7" ixy="0" ixz="0" iyy="2e-6" iyz="0" izz="2e-6"/></inertial>
   </link>
   <joint name="hinge" type="revolute">
     <parent link="base"/><child link="bar"/><axis xyz="0 0 1"/>

@@ -186,7 +186,7 @@ def test_a_qualisys_tsv_reads_as_the_same_markers(tmp_path):
     recording = read_recording(SUBJECT)
     names = [n.split(":")[1] for n in recording.markers]
     data = np.column_stack([recording.markers[f"Hand:{n}"] * 1e3 for n in names])
-    header = ["NO_OF_FRAMES\t%d" % recording.n_frames, "NO_OF_CAMERAS\t8", f"NO_OF_MARKERS\t{len(names)}",
+    header = [f"NO_OF_FRAMES\t{recording.n_frames}", "NO_OF_CAMERAS\t8", f"NO_OF_MARKERS\t{len(names)}",
               "FREQUENCY\t120", "NO_OF_ANALOG\t0", "ANALOG_FREQUENCY\t0", "DESCRIPTION\t--",
               "TIME_STAMP\t2024-03-12, 10:15:32.118\t1234.5", "DATA_INCLUDED\t3D", "MARKER_NAMES\t" + "\t".join(names),
               "TRAJECTORY_TYPES\t" + "\t".join(["Measured"] * len(names))]

@@ -10,14 +10,16 @@ import time
 
 import numpy as np
 import pytest
+from conftest import ROOT
+from paper_values import JOINTS
 from PIL import Image
 
 import handdyn
-from conftest import ROOT
 from handdyn.metrics import compare
-from handdyn.timeseries import TimeSeries, read_csv
-from paper_values import JOINTS
 from handdyn.pipelines.validation import smoothed_angles, validate
+from handdyn.timeseries import TimeSeries, read_csv
+
+pytestmark = pytest.mark.slow
 
 DATA = ROOT / "data"
 

@@ -188,7 +188,7 @@ def test_negative_passive_parameters_are_refused(tmp_path):
     kinematics.write_text("time,index_mcp\n" + "".join(f"{k / 10},{k / 100}\n" for k in range(8)))
     for key, values, message in (("damping", "[-1.0, -1.0, -1.0]", "expected finite numbers >= 0"),
                                  ("stiffness", "[1e300, 1e300, 1e300]", "is beyond")):
-        bad = re.sub(key + r" = \[([^\]]*)\]", lambda m: f"{key} = {values}", text, count=1)
+        bad = re.sub(key + r" = \[([^\]]*)\]", lambda m, key=key, values=values: f"{key} = {values}", text, count=1)
         (tmp_path / "passive.toml").write_text(bad)
         done = run("torques", kinematics, "--out", tmp_path / "t.csv", "--passive", tmp_path / "passive.toml")
         assert one_line_exit_2(done) and message in done.stderr, done.stderr

@@ -7,11 +7,11 @@ import sys
 import numpy as np
 import pytest
 import yourdfpy
+from conftest import ROOT
+from paper_values import DIGIT_SEGMENTS, TABLE1
 
 import handdyn
-from conftest import ROOT
 from handdyn.scaling import HAND_MASS_FRACTION, subject_urdf
-from paper_values import DIGIT_SEGMENTS, TABLE1
 
 # The sizes pipelines/make_sample_data.py gave the synthetic subjects.
 KNOWN_SCALES = {"subject1": 0.92, "subject4": 1.10, "subject5": 0.88}
@@ -32,7 +32,7 @@ def test_the_scaled_urdf_has_scaled_lengths_and_masses(tmp_path):
     assert done.returncode == 0, done.stderr
     _, ratios = subject_urdf(ROOT / "data" / "subject4.csv")
     robot = yourdfpy.URDF.load(str(out))
-    for digit, segments in DIGIT_SEGMENTS.items():
+    for segments in DIGIT_SEGMENTS.values():
         for proximal, distal in zip(segments[:-1], segments[1:]):
             joint = next(j for j in robot.robot.joints if j.child == distal)
             length = TABLE1[proximal][0] * 1e-3 * ratios[proximal]

@@ -8,7 +8,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ROOT
 
 DATA = ROOT / "data"
@@ -60,7 +59,8 @@ def test_a_bad_recording_does_not_stop_the_others(tmp_path):
     lines = text.splitlines()
     header_rows = 7
     gappy = lines[:header_rows] + [",".join(c if j < 2 or not 20 <= j < 23 else "" for j, c in enumerate(row.split(",")))
-                                   if header_rows + 100 <= i < header_rows + 130 else row for i, row in enumerate(lines[header_rows:], header_rows)]
+                                   if header_rows + 100 <= i < header_rows + 130 else row
+                                   for i, row in enumerate(lines[header_rows:], header_rows)]
     (data / "c_long_gap.csv").write_text("\n".join(gappy) + "\n")
     (data / "d_not_a_recording.csv").write_text("name,age\nann,3\n")
     done = run("validate", data)

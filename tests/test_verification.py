@@ -4,8 +4,8 @@ import csv
 
 import numpy as np
 import pytest
-
 from paper_values import JOINTS, pinch_posture_rad
+
 from handdyn.cli import main
 from handdyn.pipelines.verification import expected_kinematics, load_config, run_verification, sigmoid_signal
 

@@ -8,10 +8,13 @@ import sys
 import time
 
 import numpy as np
+import pytest
+from conftest import ARTIFACTS, screenshot
 from PIL import Image
 
-from conftest import ARTIFACTS, screenshot
 from handdyn.viewer import DIGIT_COLOURS, HandViewer
+
+pytestmark = pytest.mark.browser
 
 MB = 1_000_000
 

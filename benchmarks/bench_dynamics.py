@@ -169,10 +169,11 @@ def forward_table(hand, reading: str, repeats: int, with_mujoco: bool) -> list[d
         os.environ.pop("HANDDYN_NATIVE")
     strides = [s for s in range(t.size // 8, 0, -1)]
     for stride in strides:  # the largest stride (fewest steps) as accurate as the defaults
-        fixed = handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=stride)
+        fixed = handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=stride, check_step=False)
         if error(fixed.q.values) <= accuracy:
             row("handdyn simulate, fixed RK4 at its best", f"stride {stride}: {fixed.steps} steps",
-                best_seconds(lambda s=stride: handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=s), repeats),
+                best_seconds(lambda s=stride: handdyn.simulate(hand, t, tau, q0, v0, integrator="rk4", stride=s,
+                                                              check_step=False), repeats),
                 fixed.evaluations, error(fixed.q.values))
             break
     for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):

@@ -43,7 +43,38 @@ def _initial_state(hand, text: str | None, what: str) -> np.ndarray | None:
         raise InputError(
             f"{what} '{text}': expected {postures}{hand.nq} comma-separated numbers or joint=value pairs"
         ) from None
+    if what == "--q0":
+        _check_angles(hand, hand.joint_names, values, what)
     return values
+
+
+# A hand joint's torque stays below about 10 N m (a power grip's MCP flexors); far above, a file
+# is in N mm. Only for the packaged hands: another URDF may be a robot with larger joints.
+HAND_TORQUE_LIMIT = 50.0  # [N m]
+
+
+def _check_angles(hand, names, values: np.ndarray, where: str) -> None:
+    """Refuse angles [rad] far beyond a joint's limits (by more than pi): most likely degrees."""
+    lower, upper = hand.limits
+    for k, name in enumerate(names):
+        j = hand.joint_index(name)
+        reach = max(abs(lower[j]), abs(upper[j]))
+        if not np.isfinite(reach):
+            continue
+        largest = float(np.max(np.abs(values[..., k])))
+        if largest > reach + np.pi:
+            raise InputError(f"{name} reaches {largest:.4g} rad, far beyond its range [{lower[j]:.3g}, {upper[j]:.3g}] "
+                             "rad: the angles look like degrees (expected rad)", path=where)
+
+
+def _check_torques(hand, series, where: str) -> None:
+    if not hand.digits:
+        return
+    k = int(np.argmax(np.max(np.abs(series.values), axis=0)))
+    largest = float(np.max(np.abs(series.values[:, k])))
+    if largest > HAND_TORQUE_LIMIT:
+        raise InputError(f"{series.names[k]} gets {largest:.4g} N m, far beyond a hand joint's (below about 10 N m): "
+                         "the torques look like N mm (expected N m)", path=where)
 
 
 def _load_hand(args):
@@ -118,6 +149,7 @@ def cmd_torques(args) -> int:
         passive_out = check_writable(args.passive_out or default_passive, args.force)
         check_not_input(passive_out, [args.kinematics, out])
     kinematics = read_csv(args.kinematics, "rad", hand.joint_names, min_samples_for(args.derivatives))
+    _check_angles(hand, kinematics.names, kinematics.values, args.kinematics)
     torques = inverse_dynamics(
         hand, kinematics.time, kinematics, gravity=args.gravity, derivatives=args.derivatives, passive=passive,
         pinch_force=_pinch_force(args.pinch_force, kinematics.time),
@@ -198,6 +230,7 @@ def cmd_simulate(args) -> int:
     check_not_input(out, [args.torques])
     hand = _load_hand(args)
     torques = read_csv(args.torques, "N m", hand.joint_names, 2)
+    _check_torques(hand, torques, args.torques)
     fixed_step = args.substeps != 1 or args.stride != 1
     integrator = args.integrator or ("rk4" if fixed_step else "auto")  # a step given is a fixed step
     result = simulate(
@@ -267,16 +300,9 @@ def cmd_info(args) -> int:
     return 0
 
 
-def _check_smoothing_hz(args) -> None:
-    if args.smoothing_hz is not None and not args.smoothing_hz > 0:
-        raise InputError(f"--smoothing-hz {args.smoothing_hz:g}: expected a cut-off frequency above 0 Hz")
-
-
 def cmd_validate(args) -> int:
     with _collector_paused():  # the imports allocate much and free little: a tenth of their time
         from handdyn.pipelines.validation import validate
-
-    _check_smoothing_hz(args)
 
     hand = _load_hand(args)
     run = validate(
@@ -300,8 +326,6 @@ def cmd_validate(args) -> int:
 def _measurement_config(args) -> dict:
     """The validation config with the command line's measurement options applied."""
     from handdyn.pipelines.validation import load_config
-
-    _check_smoothing_hz(args)
 
     config = load_config(args.config)
     processing = config["processing"]
@@ -475,6 +499,7 @@ def cmd_view(args) -> int:
     trajectory = overlay = None
     if args.trajectory is not None:
         trajectory = read_csv(args.trajectory, "rad", hand.joint_names, 2)
+        _check_angles(hand, trajectory.names, trajectory.values, args.trajectory)
     elif args.posture is None:
         from handdyn.pipelines.verification import expected_kinematics, load_config
 
@@ -483,6 +508,7 @@ def cmd_view(args) -> int:
         if trajectory is None:
             raise InputError("--overlay needs a trajectory to overlay")
         overlay = read_csv(args.overlay, "rad", hand.joint_names, 2)
+        _check_angles(hand, overlay.names, overlay.values, args.overlay)
         if not np.allclose(overlay.time, trajectory.time):
             overlay = _resample(overlay, trajectory.time)
     from handdyn.meshcat_server import LOOPBACK
@@ -524,8 +550,38 @@ def _measurement_options(p) -> None:
                    "or a protocol TOML file")
     p.add_argument("--side", choices=("auto", "right", "left"),
                    help="which hand (default auto: from the marker geometry); a left hand is mirrored onto the model")
-    p.add_argument("--smoothing-hz", type=float, metavar="HZ",
+    p.add_argument("--smoothing-hz", type=POSITIVE, metavar="HZ",
                    help="zero-lag Butterworth low-pass at this cut-off instead of the paper's spline p = 0.998")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad command line on one line (no usage block), exit 2."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _number(kind, low=None, high=None, low_open=False, unit=""):
+    """An argparse type: a number of ``kind`` within [low, high] (``low_open``: above low)."""
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {'an integer' if kind is int else 'a number'}, got {text!r}") from None
+        if not np.isfinite(value) or (low is not None and (value <= low if low_open else value < low)) or (
+                high is not None and value > high):
+            where = (f"> {low:g}" if low_open else f">= {low:g}") if high is None else f"in [{low:g}, {high:g}]"
+            raise argparse.ArgumentTypeError(f"expected {where}{unit}, got {text}")
+        return value
+
+    return parse
+
+
+POSITIVE_INT = _number(int, 1)
+NON_NEGATIVE_INT = _number(int, 0)
+POSITIVE = _number(float, 0.0, low_open=True)
+BODY_MASS = _number(float, 20.0, 200.0, unit=" kg (a body mass: is it in g?)")
 
 
 def _version_line() -> str:
@@ -546,7 +602,7 @@ def _version_line() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="handdyn",
         description="Biomechanics of the hand on Pinocchio: torques from joint angles, simulation "
         "from torques, and the lateral-pinch verification. SI units in files (s, rad, N m).",
@@ -589,12 +645,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--integrator", choices=INTEGRATORS,
                    help="auto: RK4 with the fewest steps that meet --tolerance (the default; rk4 if --stride or "
                         "--substeps is given); rk4: a fixed step; adaptive: SciPy's DOP853")
-    p.add_argument("--tolerance", type=float, default=1e-4, metavar="RAD",
+    p.add_argument("--tolerance", type=POSITIVE, default=1e-4, metavar="RAD",
                    help="auto: the largest angle error allowed, in rad (default: 1e-4)")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, default="akima",
                    help="torque between samples (default: akima)")
-    p.add_argument("--substeps", type=int, default=1, help="rk4: steps per torque sample interval (default: 1)")
-    p.add_argument("--stride", type=int, default=1,
+    p.add_argument("--substeps", type=POSITIVE_INT, default=1, help="rk4: steps per torque sample interval (default: 1)")
+    p.add_argument("--stride", type=POSITIVE_INT, default=1,
                    help="rk4: torque sample intervals per step (faster, coarser; default: 1)")
     p.add_argument("--passive", nargs="?", const=DEFAULT_PASSIVE, metavar="FILE",
                    help="add passive joint elements (default parameters, or a TOML file) to the torques")
@@ -607,7 +663,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default: DATA_DIR-validation beside the data)")
     p.add_argument("--markers", help="marker mapping TOML (default: DATA_DIR/markers.toml if present)")
     p.add_argument("--config", help="validation parameters TOML (default: the paper's)")
-    p.add_argument("--max-gap", type=int, help="longest occlusion filled, in frames (default: 10)")
+    p.add_argument("--max-gap", type=NON_NEGATIVE_INT, help="longest occlusion filled, in frames (default: 10)")
     p.add_argument("--start", choices=("expected", "rest"),
                    help="simulation start: the expected initial state (default) or rest, as the paper")
     p.add_argument("--method", choices=("plane", "ik"),
@@ -618,7 +674,7 @@ def build_parser() -> argparse.ArgumentParser:
     _measurement_options(p)
     p.add_argument("--accept-implausible", action="store_true",
                    help="run recordings that fail the plausibility checks anyway (status accepted-implausible)")
-    p.add_argument("--jobs", type=int, help="recordings processed in parallel (default: all cores)")
+    p.add_argument("--jobs", type=POSITIVE_INT, help="recordings processed in parallel (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--resume", action="store_true",
                    help="keep the complete, up-to-date results already in --out; compute the rest")
@@ -630,7 +686,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="ANGLES.csv", help="joint angles [rad]")
     p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
     p.add_argument("--config", help="validation parameters TOML (default: the paper's)")
-    p.add_argument("--max-gap", type=int, help="longest occlusion filled, in frames (default: 10)")
+    p.add_argument("--max-gap", type=NON_NEGATIVE_INT, help="longest occlusion filled, in frames (default: 10)")
     _measurement_options(p)
     p.add_argument("--raw", action="store_true", help="write the raw angles, before smoothing")
     p.add_argument("--accept-implausible", action="store_true", help="write angles that fail the plausibility checks")
@@ -646,13 +702,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording", metavar="RECORDING")
     p.add_argument("--out", required=True, metavar="SUBJECT.urdf")
     p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
-    p.add_argument("--body-mass", type=float, metavar="KG", help="set the hand's mass to 0.6 %% of this body mass")
+    p.add_argument("--body-mass", type=BODY_MASS, metavar="KG", help="set the hand's mass to 0.6 %% of this body mass")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_scale)
 
     p = sub.add_parser("pinch", help="joint torques that hold a lateral pinch, against the pinch force")
     p.add_argument("--out", default="pinch", help="output folder (default: ./pinch)")
-    p.add_argument("--max-force", type=float, default=20.0, help="largest pinch force [N] (default 20)")
+    p.add_argument("--max-force", type=POSITIVE, default=20.0, help="largest pinch force [N] (default 20)")
     p.add_argument("--posture", default="lateral_pinch", help="the posture held (default lateral_pinch)")
     p.add_argument("--force", action="store_true", help="overwrite results in a non-empty --out")
     p.set_defaults(func=cmd_pinch)
@@ -672,12 +728,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="no subject calibration: the generic model scaled uniformly to the subject")
     p.add_argument("--accept-residual", action="store_true",
                    help="write the result even where the markers do not fit (residual above --residual-mm)")
-    p.add_argument("--residual-mm", type=float, help="a frame fits badly above this RMS marker residual (default 10)")
+    p.add_argument("--residual-mm", type=POSITIVE, help="a frame fits badly above this RMS marker residual (default 10)")
     p.add_argument("--html", metavar="FILE", help="an offline 3D animation: the fitted hand, measured and model markers")
-    p.add_argument("--rts", type=float, metavar="JERK_SD",
+    p.add_argument("--rts", type=POSITIVE, metavar="JERK_SD",
                    help="RTS (Kalman) smoothing of the joint angles, process noise: white jerk of this SD "
                    "[rad/s^3 sqrt(s)] (e.g. 50; smaller smooths more); with --no-smoothing, instead of the spline")
-    p.add_argument("--rts-noise-deg", type=float, default=0.5, help="the angles' measurement noise for --rts [deg] (default 0.5)")
+    p.add_argument("--rts-noise-deg", type=POSITIVE, default=0.5,
+                   help="the angles' measurement noise for --rts [deg] (default 0.5)")
     p.add_argument("--protocol", help="marker protocol: paper (default) or skeleton (its marker set on the model)")
     p.add_argument("--side", choices=("auto", "right", "left"), help="which hand (a left hand is mirrored onto the model)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
@@ -695,7 +752,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overlay", metavar="OTHER.csv", help="a second trajectory, on a translucent hand")
     p.add_argument("--posture", help="show a still posture instead (initial, lateral_pinch)")
     p.add_argument("--html", metavar="FILE", help="write one self-contained HTML file instead of serving")
-    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
+    p.add_argument("--fps", type=POSITIVE, default=30.0, help="animation frames per second (default 30)")
     p.add_argument("--host", default="127.0.0.1",
                    help="the address the live viewer listens on (default 127.0.0.1: this machine only)")
     p.add_argument("--colours", choices=("digits", "urdf"), default="digits")
@@ -709,10 +766,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# The inputs of the commands: checked before anything else, so that a missing input is what a
+# command reports first (not an existing output), and a folder given for a file (or the reverse).
+FILE_INPUTS = ("kinematics", "torques", "recording", "trajectory", "overlay", "calibration", "markers", "config",
+               "urdf")
+FOLDER_INPUTS = ("data_dir",)
+
+
+def _check_inputs(args) -> None:
+    for name in FILE_INPUTS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and value:
+            path = Path(value)
+            if path.is_dir():
+                raise InputError("is a folder, expected a file", path=value)
+            if not path.exists():
+                raise InputError("no such file", path=value)
+    for name in FOLDER_INPUTS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and value:
+            path = Path(value)
+            if path.is_file():
+                raise InputError("is a file, expected a folder of recordings", path=value)
+            if not path.exists():
+                raise InputError("no such folder", path=value)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        _check_inputs(args)
         return args.func(args)
     except HanddynError as error:
         print(f"handdyn {args.command}: error: {printable(str(error))}", file=sys.stderr)

@@ -190,8 +190,8 @@ class SimulationResult:
         integrator: ``auto``, ``rk4`` or ``adaptive``.
         interpolation: How the torque input was interpolated between samples.
         steps: RK4 steps of the run returned (None for ``adaptive``).
-        error_estimate: ``auto`` only: the estimated largest angle error over the output, in
-            [rad] (Richardson: the run against a coarser one); None otherwise.
+        error_estimate: ``auto``, and ``rk4`` with a checked ``stride``: the estimated largest
+            angle error, in [rad] (Richardson: the run against a coarser one); None otherwise.
         engine: Where the RK4 loop ran: ``native`` (the compiled handdyn-native) or ``python``.
     """
 
@@ -375,25 +375,45 @@ class _Input(Interpolant):
         return dynamics.rk4(edges, tau_edges, self.at(mids), q0, v0, names, dense)
 
 
-def _fixed_rk4(dynamics: _Dynamics, torque: _Input, q0, v0, substeps, stride, names):
-    """``substeps`` equal steps per sample interval, or one step per ``stride`` sample intervals."""
+def _strided(size: int, stride: int) -> np.ndarray:
+    knots = np.arange(0, size, stride)
+    return knots if knots[-1] == size - 1 else np.append(knots, size - 1)
+
+
+def _fixed_rk4(dynamics: _Dynamics, torque: _Input, q0, v0, substeps, stride, names, check: bool):
+    """``substeps`` equal steps per sample interval, or one step per ``stride`` sample intervals
+    (``check``: and a run at twice the stride, which estimates the error and refuses a wild one)."""
     time = torque.x
     if stride > 1:
-        knots = np.arange(0, time.size, stride)
-        if knots[-1] != time.size - 1:
-            knots = np.append(knots, time.size - 1)
+        knots = _strided(time.size, stride)
         run = torque.run(dynamics, time[knots], q0, v0, names, on_samples=knots)
         q, v = run.at(time)
         q[knots], v[knots] = run.q, run.v  # exact at the steps
-        return q, v, 4 * (knots.size - 1) + 1, knots.size - 1
+        evaluations, estimate = 4 * (knots.size - 1) + 1, None
+        if check:
+            coarse = _strided(time.size, 2 * stride)
+            try:
+                check_run = torque.run(dynamics, time[coarse], q0, v0, names, dense=False, on_samples=coarse)
+                estimate = float(np.abs(q[coarse] - check_run.q).max()) / 15.0
+            except SimulationError:
+                estimate = np.inf
+            evaluations += 4 * (coarse.size - 1)
+            if not estimate <= WILD_ERROR:
+                raise SimulationError(
+                    f"the fixed step of {stride} sample intervals is too coarse for these torques: the angles it gives "
+                    + ("change by tens of radians when the step doubles" if not np.isfinite(estimate) or estimate > 1
+                       else f"are off by about {estimate:.2g} rad")
+                    + f" (reaching {float(np.abs(q).max()):.3g} rad); leave the stride out for the automatic step, or take "
+                    "a smaller one")
+        return q, v, evaluations, knots.size - 1, estimate
     if substeps == 1:
         run = torque.run(dynamics, time, q0, v0, names, dense=False, on_samples=np.arange(time.size))
-        return run.q, run.v, 4 * (time.size - 1), time.size - 1
+        return run.q, run.v, 4 * (time.size - 1), time.size - 1, None
     edges = np.concatenate(
         [np.linspace(time[k], time[k + 1], substeps + 1)[:-1] for k in range(time.size - 1)] + [time[-1:]]
     )
     run = torque.run(dynamics, edges, q0, v0, names, dense=False)
-    return run.q[::substeps], run.v[::substeps], 4 * (edges.size - 1), edges.size - 1
+    return run.q[::substeps], run.v[::substeps], 4 * (edges.size - 1), edges.size - 1, None
 
 
 # The automatic RK4 takes its step count from a model of its error, then checks it by running
@@ -403,6 +423,7 @@ def _fixed_rk4(dynamics: _Dynamics, torque: _Input, q0, v0, substeps, stride, na
 # the h^4 law holds, both estimates fall short of the true error (by up to 1.25x at 0.15 s steps
 # on the verification's signals, 2x at 0.2 s).
 MIN_STEPS = 8
+WILD_ERROR = 1e-2  # [rad]: a fixed step whose estimated error is larger gives no usable motion
 SAFETY = 1.1  # steps added to each prediction, a margin for the h^4 law
 MARGIN = 0.5
 STALLS = 2  # refinements in a row that fail to halve the estimate: the steps do not converge
@@ -561,6 +582,7 @@ def simulate(
     atol: float = 1e-12,
     passive=None,
     max_steps: int | None = None,
+    check_step: bool = True,
 ) -> SimulationResult:
     """Forward dynamics: the motion that the joint torques tau(t) produce.
 
@@ -580,6 +602,8 @@ def simulate(
         passive: :class:`handdyn.passive.PassiveElements` added to the (active) torques.
         max_steps: ``auto``: the most RK4 steps to try (default: 16 per sample interval, at
             least 10,000).
+        check_step: ``rk4`` with a ``stride``: run again at twice the stride, report the error
+            estimate, and refuse (SimulationError) a result off by more than 0.01 rad.
 
     Returns:
         A :class:`SimulationResult` with ``evaluations``, the number of ABA calls, and for
@@ -605,8 +629,8 @@ def simulate(
     elif integrator == "rk4":
         dynamics = _Dynamics(model, passive, 0, 1)
         engine = dynamics.engine
-        q, v, evaluations, steps = _fixed_rk4(dynamics, _Input(time, tau, interpolation), q0, v0, int(substeps),
-                                              int(stride), names)
+        q, v, evaluations, steps, estimate = _fixed_rk4(dynamics, _Input(time, tau, interpolation), q0, v0,
+                                                        int(substeps), int(stride), names, check_step)
     else:
         limit = max_steps or max(10_000, 16 * (time.size - 1))
         dynamics = _Dynamics(model, passive, 0, 1)

@@ -52,10 +52,10 @@ def atomic_write_text(path: str | Path, text: str) -> None:
 def check_writable(path: str | Path, overwrite: bool) -> Path:
     """Refuse to replace an existing file unless ``overwrite`` (the CLI's ``--force``)."""
     path = Path(path)
+    if path.is_dir():
+        raise InputError("is a folder, expected a file path", path=str(path))
     if path.exists() and not overwrite:
         raise InputError("exists; pass --force to overwrite it", path=str(path))
-    if path.is_dir():
-        raise InputError("is a directory, expected a file path", path=str(path))
     return path
 
 

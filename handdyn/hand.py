@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -106,11 +110,41 @@ def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, pin.GeometryModel]:
         raise InputError(f"{path}: no such URDF file")
     # package:// mesh URIs resolve against every folder above the URDF (ROS package layout).
     package_dirs = [str(p) for p in path.resolve().parents]
-    try:
-        model, _, visual = pin.buildModelsFromUrdf(str(path), package_dirs)
-    except (RuntimeError, ValueError) as error:
-        raise InputError(f"{path}: not a URDF Pinocchio can load ({error})") from None
+    with _native_stderr() as messages:
+        try:
+            model, _, visual = pin.buildModelsFromUrdf(str(path), package_dirs)
+        except (RuntimeError, ValueError) as error:
+            reason = next((line.split(":", 1)[1].strip() for line in messages() if line.startswith("Error:")), None)
+            raise InputError(f"{path}: not a URDF Pinocchio can load ({reason or error})") from None
     return model, visual
+
+
+@contextlib.contextmanager
+def _native_stderr():
+    """Capture what C++ code writes to the process's stderr (urdfdom's parser reports its errors
+    there, over several lines, before Pinocchio raises): yields a function that returns those
+    lines. Anything captured is written out again when the block ends normally."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 2)
+        failed = False
+
+        def lines() -> list[str]:
+            capture.flush()
+            capture.seek(0)
+            return capture.read().decode(errors="replace").splitlines()
+
+        try:
+            yield lines
+        except BaseException:
+            failed = True
+            raise
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if not failed:
+                sys.stderr.write("".join(line + "\n" for line in lines()))
 
 
 def load_hand(urdf: str | Path | None = None) -> Hand:

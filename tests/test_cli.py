@@ -104,7 +104,7 @@ def test_bad_initial_state_and_bad_urdf(tmp_path):
     done = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "sim.csv", "--q0", "1,2,3")
     assert done.returncode == 2 and "expected a posture" in done.stderr
     done = run("--urdf", tmp_path / "nope.urdf", "info")
-    assert done.returncode == 2 and "no such URDF" in done.stderr
+    assert done.returncode == 2 and "nope.urdf: no such file" in done.stderr
     (tmp_path / "broken.urdf").write_text("<robot name='x'><link name='a'>")
     done = run("--urdf", tmp_path / "broken.urdf", "info")
     assert done.returncode == 2 and "Traceback" not in done.stderr

@@ -110,7 +110,8 @@ def test_rk4_with_a_stride_steps_over_samples_and_interpolates_between(hand):
     tau = handdyn.inverse_dynamics(hand, t, q)
     fine = handdyn.simulate(hand, t, tau, integrator="rk4")
     coarse = handdyn.simulate(hand, t, tau, integrator="rk4", stride=8)
-    assert coarse.evaluations == 4 * 250 + 1
+    assert coarse.evaluations == 4 * 250 + 1 + 4 * 125  # the run, its dense end, the check at twice the stride
+    assert coarse.error_estimate < 1e-6
     assert np.abs(coarse.q.values - fine.q.values).max() < 1e-6
     assert np.abs(coarse.v.values - fine.v.values).max() < 1e-5
     with pytest.raises(handdyn.InputError, match="one of them 1"):

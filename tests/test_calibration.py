@@ -24,6 +24,7 @@ def hand():
     return handdyn.load_hand()
 
 
+@pytest.mark.slow
 def test_an_independent_hand_is_recovered_after_calibration(hand):
     """Segments -14 to +18 % off Table 1's proportions, skin markers 5-8 mm dorsal, palm markers
     placed otherwise, 0.3 mm noise per axis, gaps: calibrated on a range-of-motion trial of the
@@ -64,6 +65,7 @@ def _cli(*args):
                           cwd=ROOT)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not RECORDINGS.is_dir(), reason="../shared/recordings is not here")
 def test_gait_markers_named_as_a_hand_do_not_fit(tmp_path):
     (tmp_path / "gait.c3d").symlink_to(RECORDINGS / "ezc3d_Qualisys.c3d")
@@ -76,6 +78,7 @@ def test_gait_markers_named_as_a_hand_do_not_fit(tmp_path):
     assert not (tmp_path / "q.csv").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not RECORDINGS.is_dir(), reason="../shared/recordings is not here")
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_the_skeleton_fits_after_calibration(hand, side):

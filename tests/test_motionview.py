@@ -135,6 +135,7 @@ def test_every_number_of_the_motionview_urdf_is_the_files(motionview):
     assert "q1_output_offset_rad = 2.6549" in table
 
 
+@pytest.mark.slow
 def test_verify_on_the_motionview_model_reproduces_table_2(tmp_path):
     """The paper's process, default reading, MotionView's inertias in the torque equations: the
     mean end-point difference within 1 percentage point of the paper's 1.90 %, and at least 8 of

@@ -86,6 +86,7 @@ def _summary(out):
     return list(csv.DictReader(open(out / "summary.csv")))
 
 
+@pytest.mark.slow
 def test_resume_recomputes_what_it_cannot_prove(tmp_path):
     data = lab(tmp_path)
     out = tmp_path / "out"
@@ -138,6 +139,7 @@ def test_stale_recording_folders_are_removed(tmp_path):
     assert [r["recording"] for r in _summary(out)] == ["a"] * 6
 
 
+@pytest.mark.slow
 def test_ctrl_c_cancels_queued_work_and_exits_130_at_once(tmp_path):
     import signal
     import time
@@ -245,6 +247,7 @@ def test_force_does_not_overwrite_a_passive_file_nobody_named(tmp_path):
     assert (tmp_path / "tau_passive.csv").read_text() == "mine\n"
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_into_one_folder_one_exits_2(tmp_path):
     data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(6)))
     out = tmp_path / "out"
@@ -257,6 +260,7 @@ def test_two_concurrent_runs_into_one_folder_one_exits_2(tmp_path):
     assert first.returncode == 0 and len(_summary(out)) == 36
 
 
+@pytest.mark.slow
 def test_workers_die_with_a_killed_validate(tmp_path):
     import time
 

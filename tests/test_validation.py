@@ -122,6 +122,7 @@ def _outputs(folder):
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*.csv")) if p.name != "timings.csv"}
 
 
+@pytest.mark.slow
 def test_parallel_and_dask_runs_give_the_serial_results(hand, tmp_path):
     from dask.distributed import LocalCluster
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+from datetime import UTC
 from pathlib import Path
 from urllib.parse import quote
 
@@ -45,8 +46,24 @@ def link(href: str, text: str) -> str:
     return f'<p><a href="{html.escape(relative_url(href))}">{html.escape(text)}</a></p>'
 
 
-def write_report(path: str | Path, title: str, sections: list[tuple[str, list[str]]]) -> None:
-    """Write an HTML page: a title and (heading, [html fragments]) sections, atomically."""
+def run_section(inputs: list[tuple[str, str]]) -> tuple[str, list[str]]:
+    """The section that says what ran: handdyn's version, when, and the ``inputs`` (label, value:
+    the input folder, the model, the parameters)."""
+    from datetime import datetime
+
+    from handdyn import __version__
+
+    when = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    rows: list[list] = [["handdyn", __version__], ["date", when], *([label, value] for label, value in inputs)]
+    return ("What ran", [table(["", ""], rows)])
+
+
+def write_report(path: str | Path, title: str, sections: list[tuple[str, list[str]]],
+                 inputs: list[tuple[str, str]] | None = None) -> None:
+    """Write an HTML page: a title and (heading, [html fragments]) sections, atomically, ending
+    with what ran (:func:`run_section`) when ``inputs`` are given."""
+    if inputs is not None:
+        sections = [*sections, run_section(inputs)]
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',

@@ -354,7 +354,17 @@ def write_timings(results: list[RecordingResult], path: Path) -> None:
             writer.writerow([r.name, f"{r.seconds:.4f}", "resumed" if r.resumed else ("ok" if r.ok else "failed")])
 
 
-def write_folder_report(results: list[RecordingResult], config: dict, path: Path) -> None:
+def _described_as_synthetic(data_dir: Path) -> bool:
+    """Whether the recordings' folder says they are synthetic (the shipped sample data does)."""
+    readme = data_dir / "README.md"
+    try:
+        return readme.is_file() and "synthetic" in readme.read_text(errors="replace")[:4000].lower()
+    except OSError:
+        return False
+
+
+def write_folder_report(results: list[RecordingResult], config: dict, path: Path,
+                        data_dir: Path | None = None) -> None:
     ok = [r for r in results if r.ok]
     barroso, leon = literature_ranges(config)
     paper3, paper4 = config["paper"]["table3"], config["paper"]["table4"]
@@ -469,9 +479,19 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         "Angles follow the paper's marker method; each is smoothed (spline p = 0.998, normalised "
         "abscissa) and normalised to the model's range from the initial pose to the lateral pinch "
         "posture; middle, ring and small fingers follow the index. Torques by RNEA, simulation by ABA "
-        f"starting {'at rest' if config['dynamics'].get('start') == 'rest' else 'in the expected initial state'}. "
-        "The shipped sample recordings in data/ are synthetic (data/README.md).", "note")]))
-    write_report(path, "handdyn validation of the lateral pinch model", sections)
+        f"starting {'at rest' if config['dynamics'].get('start') == 'rest' else 'in the expected initial state'}."
+        + (" These recordings are synthetic, as their folder's README.md says (handdyn's sample data)."
+           if data_dir is not None and _described_as_synthetic(data_dir) else ""), "note")]))
+    processing, dynamics = config["processing"], config["dynamics"]
+    inputs = [("recordings", str(data_dir.resolve()) if data_dir is not None else ""),
+              ("protocol", str(processing.get("protocol", "paper"))), ("side", str(processing.get("side", "auto"))),
+              ("angles", str(processing.get("method", "plane"))),
+              ("smoothing", f"Butterworth {processing['smoothing_hz']:g} Hz" if processing.get("smoothing_hz")
+               else f"spline p = {processing.get('smoothing_p', 0.998):g}"),
+              ("gaps filled up to", f"{processing.get('max_gap_frames')} frames"),
+              ("simulation", f"{dynamics.get('integrator')} integrator, {dynamics.get('interpolation')} torque, "
+                             f"start {dynamics.get('start')}")]
+    write_report(path, "handdyn validation of the lateral pinch model", sections, inputs)
 
 
 def find_recordings(data_dir: Path) -> list[Path]:
@@ -817,7 +837,7 @@ def _validate_locked(hand, data_dir, recordings, out, *, overwrite, markers, con
     run = ValidationRun(results=[replace(by_name[names[path]], path=path) for path in recordings], out=out)
     write_summary(run.results, config, out / "summary.csv")
     write_timings(run.results, out / "timings.csv")
-    write_folder_report(run.results, config, out / "report.html")
+    write_folder_report(run.results, config, out / "report.html", data_dir)
     return run
 
 

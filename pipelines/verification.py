@@ -133,7 +133,8 @@ def _table2_rows(result: DynamicsRun, paper: dict) -> list[list[str]]:
     return rows
 
 
-def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> list[Path]:
+def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path,
+                  config_path: str | Path | None = None) -> list[Path]:
     """Write the design §3 files of ``handdyn verify`` into ``out`` (each file atomically)."""
     files = write_dynamics_files(result, out)
     save_figure(
@@ -185,8 +186,20 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path) -> l
                     "(pipelines/verification.py explains the readings).", "note"),
             ]),
         ],
+        _run_inputs(hand, config, config_path),
     )
     return files + [out / n for n in ("angles.png", "torques.png", "animation.html", "report.html")]
+
+
+def _run_inputs(hand: Hand, config: dict, config_path) -> list[tuple[str, str]]:
+    """What the report says ran: the model and the parameters."""
+    kinematics, dynamics = config["kinematics"], config["dynamics"]
+    return [("model", str(hand.urdf_path)), ("reading", reading_of(kinematics)[0]),
+            ("motion", f"{kinematics['from_posture']} to {kinematics['to_posture']}, {kinematics['samples']} samples "
+                       f"over {kinematics['duration_s']:g} s"),
+            ("simulation", f"{dynamics['integrator']} integrator, {dynamics['interpolation']} torque, gravity "
+                           f"{'on' if dynamics['gravity'] else 'off'}"),
+            ("parameters", str(Path(config_path).resolve()) if config_path else "the paper's (verification.toml)")]
 
 
 # --- The paper's verification process on the motionview model --------------------------------
@@ -416,7 +429,7 @@ def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False
                            f"{config['motionview']['integrator']}, gravity "
                            f"{'on' if config['dynamics']['gravity'] else 'off'} (off in the MotionView file)."),
                  image("angles.png", "expected vs simulated, motionview model")]),
-    ])
+    ], _run_inputs(motionview, config, config_path))
     return result, files + [out / n for n in ("table2.csv", "readings.csv", "angles.png", "report.html")]
 
 
@@ -436,4 +449,4 @@ def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: st
         hand.posture(posture)  # an unknown name is an error before anything runs
         config["kinematics"]["to_posture"] = posture
     result = run_verification(hand, config)
-    return result, write_outputs(result, hand, config, out)
+    return result, write_outputs(result, hand, config, out, config_path)

@@ -48,6 +48,21 @@ def test_validate_the_sample_data(tmp_path):
         assert r["tmc_in_leon_range"] == "True"
     report = (out / "report.html").read_text()
     assert 'src="./subject3/thumb.png"' in report and "0.9647" in report and "1.342" in report
+    import handdyn
+
+    # What ran: the version, the date, the input folder, the parameters; the synthetic note for data/.
+    assert f"<td>handdyn</td><td>{handdyn.__version__}</td>" in report and " UTC</td>" in report
+    assert f"<td>recordings</td><td>{DATA.resolve()}</td>" in report and "spline p = 0.998" in report
+    assert "These recordings are synthetic" in report
+
+
+def test_the_synthetic_note_is_only_for_data_that_says_so(tmp_path):
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    shutil.copy(DATA / "subject1.csv", lab)  # a lab's own folder: no README calling it synthetic
+    done = run("validate", lab, "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    assert "These recordings are synthetic" not in (tmp_path / "out" / "report.html").read_text()
 
 
 def test_a_bad_recording_does_not_stop_the_others(tmp_path):

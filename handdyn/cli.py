@@ -156,7 +156,8 @@ def cmd_torques(args) -> int:
     )
     torques.write_csv(out)
     what = "active joint torques" if passive is not None else "joint torques"
-    print(f"wrote {out}: {len(torques)} samples x {len(torques.names)} {what} [N m]")
+    print(f"wrote {out}: {len(torques)} samples x {len(torques.names)} {what} [N m]; to simulate the motion back, "
+          f"start in its state: handdyn simulate {out} --initial-from {args.kinematics} --out SIMULATED.csv")
     if passive is not None and passive_out is not None:
         passive_torques(hand, kinematics.time, kinematics, passive, args.derivatives).write_csv(passive_out)
         print(f"wrote {passive_out}: the passive joint torques [N m]")
@@ -196,7 +197,7 @@ def cmd_pinch(args) -> int:
                         for f in forces])
     out.mkdir(parents=True, exist_ok=True)
     with atomic_output(out / "pinch_torques.csv") as handle:
-        handle.write("force_N," + ",".join(hand.joint_names) + "\n")
+        handle.write("force_N," + ",".join(f"{n}_N_m" for n in hand.joint_names) + "\n")  # torques in N m
         for f, row in zip(forces, torques):
             handle.write(f"{f:.6g}," + ",".join(f"{v:.10g}" for v in row) + "\n")
     save_figure(plot_torque_against_force(forces, torques, hand, f"joint torques holding a lateral pinch ({args.posture})"),
@@ -221,6 +222,22 @@ def _collector_paused():
         gc.enable()
 
 
+def _initial_from(hand, path: str, start: float):
+    """The angles and velocities at ``start`` of a kinematics file (velocities as ``torques``
+    differentiates them): the state a torque file computed from it starts in."""
+    from handdyn.dynamics import joint_derivatives
+    from handdyn.timeseries import read_csv
+
+    kinematics = read_csv(path, "rad", hand.joint_names, min_samples_for("spline"))
+    _check_angles(hand, kinematics.names, kinematics.values, path)
+    if abs(kinematics.time[0] - start) > 1e-9 * max(1.0, abs(start)):
+        raise InputError(f"starts at t = {kinematics.time[0]:g} s, the torques at t = {start:g} s: give the kinematics "
+                         "the torques were computed from", path=path)
+    q = kinematics.select(hand.joint_names)
+    v = joint_derivatives(kinematics.time, q)[0]
+    return q[0], v[0]
+
+
 def cmd_simulate(args) -> int:
     from handdyn.dynamics import simulate
     from handdyn.files import check_writable
@@ -233,9 +250,13 @@ def cmd_simulate(args) -> int:
     _check_torques(hand, torques, args.torques)
     fixed_step = args.substeps != 1 or args.stride != 1
     integrator = args.integrator or ("rk4" if fixed_step else "auto")  # a step given is a fixed step
+    q0, v0 = _initial_state(hand, args.q0, "--q0"), _initial_state(hand, args.v0, "--v0")
+    if args.initial_from is not None:
+        if args.q0 is not None or args.v0 is not None:
+            raise InputError("--initial-from gives the initial angles and velocities: leave out --q0 and --v0")
+        q0, v0 = _initial_from(hand, args.initial_from, torques.time[0])
     result = simulate(
-        hand, torques.time, torques, _initial_state(hand, args.q0, "--q0"),
-        _initial_state(hand, args.v0, "--v0"), gravity=args.gravity, integrator=integrator,
+        hand, torques.time, torques, q0, v0, gravity=args.gravity, integrator=integrator,
         tolerance=args.tolerance, interpolation=args.interpolation, substeps=args.substeps, stride=args.stride,
         passive=_passive(hand, args.passive),
     )
@@ -258,8 +279,8 @@ def _info_rows(hand):
         rows.append({
             "joint": model.names[joint_id],
             "segment": _child_body(model, joint_id),
-            "lower_deg": float(np.degrees(model.lowerPositionLimit[model.joints[joint_id].idx_q])),
-            "upper_deg": float(np.degrees(model.upperPositionLimit[model.joints[joint_id].idx_q])),
+            "lower_rad": float(model.lowerPositionLimit[model.joints[joint_id].idx_q]),
+            "upper_rad": float(model.upperPositionLimit[model.joints[joint_id].idx_q]),
             "mass_kg": float(inertia.mass),
             "com_m": [float(c) for c in inertia.lever],
             "inertia_kg_m2": [float(c) for c in i_diag],
@@ -293,7 +314,7 @@ def cmd_info(args) -> int:
     print(header)
     print("-" * len(header))
     for r in rows:
-        limits = f"{r['lower_deg']:.0f} .. {r['upper_deg']:.0f}"
+        limits = f"{np.degrees(r['lower_rad']):.0f} .. {np.degrees(r['upper_rad']):.0f}"
         com = ",".join(f"{1e3 * c:.1f}" for c in r["com_m"])
         inertia = ",".join(f"{1e6 * c:.3f}" for c in r["inertia_kg_m2"])
         print(f"{r['joint']:<12} {r['segment']:<18} {limits:>15} {1e3 * r['mass_kg']:>9.1f} {com:>22} {inertia:>26}")
@@ -642,6 +663,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="SIMULATED.csv", help="joint angles [rad]")
     p.add_argument("--q0", help="initial angles: posture name, 15 numbers [rad], or joint=value,... (default: 0)")
     p.add_argument("--v0", help="initial velocities [rad/s]: 15 numbers or joint=value,... (default: rest)")
+    p.add_argument("--initial-from", metavar="KINEMATICS.csv",
+                   help="start in the state (angles, velocities) at the first sample of the kinematics the torques "
+                        "were computed from (handdyn torques prints it)")
     p.add_argument("--integrator", choices=INTEGRATORS,
                    help="auto: RK4 with the fewest steps that meet --tolerance (the default; rk4 if --stride or "
                         "--substeps is given); rk4: a fixed step; adaptive: SciPy's DOP853")
@@ -769,7 +793,7 @@ def build_parser() -> argparse.ArgumentParser:
 # The inputs of the commands: checked before anything else, so that a missing input is what a
 # command reports first (not an existing output), and a folder given for a file (or the reverse).
 FILE_INPUTS = ("kinematics", "torques", "recording", "trajectory", "overlay", "calibration", "markers", "config",
-               "urdf")
+               "urdf", "initial_from")
 FOLDER_INPUTS = ("data_dir",)
 
 

@@ -119,7 +119,7 @@ def test_info_lists_joints_limits_masses_and_inertias():
     assert info["total_mass_kg"] == pytest.approx(0.3616)
     index_proximal = info["joints"][3]
     assert index_proximal["segment"] == "index_proximal" and index_proximal["mass_kg"] == pytest.approx(0.0425)
-    assert index_proximal["upper_deg"] == pytest.approx(90.0)
+    assert index_proximal["upper_rad"] == pytest.approx(np.pi / 2)  # SI, as every file and key
     table = run("info").stdout
     assert "thumb_tmc" in table and "42.5" in table
 
@@ -137,3 +137,27 @@ def test_version_from_the_command_and_the_package():
 
     assert handdyn.__version__ == version("handdyn")
 
+
+
+def test_torques_then_simulate_from_the_kinematics_state_reproduces_the_motion(tmp_path):
+    """A motion that starts away from q = 0 and moving: the torque file alone does not hold that
+    state; --initial-from takes it from the kinematics (torques prints the command)."""
+    import handdyn
+
+    hand = handdyn.load_hand()
+    t = np.linspace(0.0, 1.0, 501)
+    pinch = hand.posture("lateral_pinch")
+    q = pinch * (0.6 + 0.3 * np.sin(2 * np.pi * t))[:, None]  # from 60 % of the pinch, moving at once
+    handdyn.TimeSeries(t, q, hand.joint_names, "rad").write_csv(tmp_path / "kin.csv")
+    done = run("torques", tmp_path / "kin.csv", "--out", tmp_path / "tau.csv")
+    assert done.returncode == 0 and f"--initial-from {tmp_path / 'kin.csv'}" in done.stdout, done.stdout
+    assert run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "back.csv",
+               "--initial-from", tmp_path / "kin.csv").returncode == 0
+    back = np.loadtxt(tmp_path / "back.csv", delimiter=",", skiprows=1)[:, 1:]
+    assert np.abs(back - q).max() < 1e-4
+    assert run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "rest.csv").returncode == 0
+    rest = np.loadtxt(tmp_path / "rest.csv", delimiter=",", skiprows=1)[:, 1:]
+    assert np.abs(rest - q).max() > 0.5  # from q = 0 at rest it is another motion
+    both = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "x.csv", "--initial-from", tmp_path / "kin.csv",
+               "--q0", "lateral_pinch")
+    assert both.returncode == 2 and "leave out --q0 and --v0" in both.stderr

@@ -7,6 +7,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -622,6 +623,47 @@ def _version_line() -> str:
     return f"handdyn {__version__} (Pinocchio {pinocchio}, {native})"
 
 
+EXAMPLES = {
+    "verify": ["handdyn verify --out out/verification", "handdyn --model motionview verify --out out/table2"],
+    "torques": ["handdyn torques angles.csv --out torques.csv", "handdyn torques angles.csv --out tau.csv --pinch-force 10"],
+    "simulate": ["handdyn simulate torques.csv --initial-from angles.csv --out simulated.csv",
+                 "handdyn simulate torques.csv --out simulated.csv --q0 lateral_pinch --tolerance 1e-6",
+                 "handdyn simulate torques.csv --out simulated.csv --q0 -0.1,0,0,0,0,0,0,0,0,0,0,0,0,0,0"],
+    "validate": ["handdyn validate data/ --out out/validation", "handdyn validate lab/ --protocol skeleton --side left"],
+    "angles": ["handdyn angles take.c3d --out angles.csv --protocol skeleton"],
+    "inspect": ["handdyn inspect take.csv", "handdyn inspect take.c3d --json"],
+    "scale": ["handdyn scale take.csv --out subject.urdf --body-mass 72"],
+    "pinch": ["handdyn pinch --out out/pinch --max-force 20"],
+    "ik": ["handdyn ik take.csv --out angles.csv --html fit.html"],
+    "export-mjcf": ["handdyn export-mjcf --out hand.xml"],
+    "view": ["handdyn view simulated.csv --overlay expected.csv --html animation.html",
+             "handdyn view --posture lateral_pinch"],
+    "info": ["handdyn info", "handdyn --model tmc2 info --json"],
+}
+
+
+def _model_options(parser: argparse.ArgumentParser, default) -> None:
+    """--urdf and --model: before the command, or after it (``default``: SUPPRESS there, so
+    that one given before the command stands)."""
+    parser.add_argument("--urdf", default=default, help="hand model URDF (default: the packaged right_hand.urdf)")
+    parser.add_argument("--model", choices=("default", "motionview", "tmc2"), default=default,
+                        help="a packaged model: default (the paper's planar digits), motionview (built from the "
+                        "authors' MotionView file: 3D thumb axes, its inertias, its universal-joint TMC) or tmc2 "
+                        "(the default with a flexing TMC as well, thumb_tmc_flexion)")
+
+
+class _Commands(argparse._SubParsersAction):
+    """Every command gets the model options and its examples at the end of its --help."""
+
+    def add_parser(self, name, **kwargs):
+        examples = "\n".join(f"  {line}" for line in EXAMPLES.get(name, []))
+        kwargs.setdefault("epilog", f"examples:\n{examples}" if examples else None)
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        parser = super().add_parser(name, **kwargs)
+        _model_options(parser, argparse.SUPPRESS)
+        return parser
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="handdyn",
@@ -629,11 +671,8 @@ def build_parser() -> argparse.ArgumentParser:
         "from torques, and the lateral-pinch verification. SI units in files (s, rad, N m).",
     )
     parser.add_argument("--version", action="version", version=_version_line())
-    parser.add_argument("--urdf", help="hand model URDF (default: the packaged right_hand.urdf)")
-    parser.add_argument("--model", choices=("default", "motionview", "tmc2"),
-                        help="a packaged model: default (the paper's planar digits), motionview (built from the "
-                        "authors' MotionView file: 3D thumb axes, its inertias, its universal-joint TMC) or tmc2 "
-                        "(the default with a flexing TMC as well, thumb_tmc_flexion)")
+    _model_options(parser, None)
+    parser.register("action", "parsers", _Commands)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("verify", help="the paper's verification: sigmoid kinematics -> RNEA -> ABA -> Table 2")
@@ -718,13 +757,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_angles)
 
     p = sub.add_parser("inspect", help="what a recording holds: format, frame rate, frames, units, markers")
-    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("recording", metavar="RECORDING", help="a .csv (Motive), .c3d, .trc or .tsv (Qualisys) file")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("scale", help="a URDF of the subject's own hand, scaled from a recording's markers")
-    p.add_argument("recording", metavar="RECORDING")
-    p.add_argument("--out", required=True, metavar="SUBJECT.urdf")
+    p.add_argument("recording", metavar="RECORDING", help="a recording of the paper's markers")
+    p.add_argument("--out", required=True, metavar="SUBJECT.urdf", help="the scaled URDF to write")
     p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
     p.add_argument("--body-mass", type=BODY_MASS, metavar="KG", help="set the hand's mass to 0.6 %% of this body mass")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
@@ -738,7 +777,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_pinch)
 
     p = sub.add_parser("ik", help="marker-based inverse kinematics of a recording (all markers at once)")
-    p.add_argument("recording", metavar="RECORDING")
+    p.add_argument("recording", metavar="RECORDING", help="a .csv (Motive), .c3d, .trc or .tsv (Qualisys) file")
     p.add_argument("--out", required=True, metavar="ANGLES.csv", help="joint angles [rad]")
     p.add_argument("--errors", metavar="ERRORS.csv",
                    help="per-frame RMS, worst and per-marker residuals (and a plot, ERRORS.png)")
@@ -765,7 +804,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_ik)
 
     p = sub.add_parser("export-mjcf", help="the hand as MuJoCo MJCF with a motor per joint")
-    p.add_argument("--out", required=True, metavar="HAND.xml")
+    p.add_argument("--out", required=True, metavar="HAND.xml", help="the MJCF file to write")
     p.add_argument("--gravity", action="store_true", help="Earth's gravity along -z of the palm frame (default off)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_export_mjcf)
@@ -779,7 +818,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=POSITIVE, default=30.0, help="animation frames per second (default 30)")
     p.add_argument("--host", default="127.0.0.1",
                    help="the address the live viewer listens on (default 127.0.0.1: this machine only)")
-    p.add_argument("--colours", choices=("digits", "urdf"), default="digits")
+    p.add_argument("--colours", choices=("digits", "urdf"), default="digits",
+                   help="one colour per digit, or the URDF's own colours (default: digits)")
     p.add_argument("--frames", action="store_true", help="draw the joint frames")
     p.add_argument("--force", action="store_true", help="overwrite --html if it exists")
     p.set_defaults(func=cmd_view)
@@ -816,9 +856,24 @@ def _check_inputs(args) -> None:
                 raise InputError("no such folder", path=value)
 
 
+def _joined_negative_values(argv: list[str]) -> list[str]:
+    """``--q0 -0.1,0.2,...`` as ``--q0=-0.1,0.2,...``: argparse takes a value that starts with a
+    dash for an option unless it is one plain number."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] in VALUE_OPTIONS and re.match(r"^-[\d.]", arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
+VALUE_OPTIONS = ("--q0", "--v0")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_joined_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         _check_inputs(args)
         return args.func(args)

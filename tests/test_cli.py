@@ -161,3 +161,16 @@ def test_torques_then_simulate_from_the_kinematics_state_reproduces_the_motion(t
     both = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "x.csv", "--initial-from", tmp_path / "kin.csv",
                "--q0", "lateral_pinch")
     assert both.returncode == 2 and "leave out --q0 and --v0" in both.stderr
+
+
+def test_model_options_after_the_command_negative_values_and_examples(tmp_path):
+    before = run("--model", "tmc2", "info", "--json")
+    after = run("info", "--json", "--model", "tmc2")
+    assert before.returncode == after.returncode == 0 and before.stdout == after.stdout
+    assert json.loads(after.stdout)["nq"] == 16
+    (tmp_path / "tau.csv").write_text("time,index_mcp\n0,0\n0.5,0\n1,0\n")
+    done = run("simulate", tmp_path / "tau.csv", "--out", tmp_path / "sim.csv", "--q0", "-0.1" + ",0" * 14)
+    assert done.returncode == 0, done.stderr
+    assert np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)[0, 1] == pytest.approx(-0.1)
+    helped = run("simulate", "--help")
+    assert "examples:" in helped.stdout and "--initial-from angles.csv" in helped.stdout

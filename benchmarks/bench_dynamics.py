@@ -310,8 +310,9 @@ def extension_table(hand, repeats: int) -> list[dict]:
 
 
 def _cohort_trial(path: str) -> float:
-    from handdyn.pipelines.validation import _worker_hand, validate_recording
+    from handdyn.pipelines.batch import _worker_hand
     from handdyn.pipelines.validation import load_config as validation_config
+    from handdyn.pipelines.validation import validate_recording
 
     result = validate_recording(_worker_hand(None), Path(path), validation_config(), None)
     assert result.ok, result.error

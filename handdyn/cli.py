@@ -324,7 +324,7 @@ def cmd_info(args) -> int:
 
 def cmd_validate(args) -> int:
     with _collector_paused():  # the imports allocate much and free little: a tenth of their time
-        from handdyn.pipelines.validation import validate
+        from handdyn.pipelines.batch import validate
 
     hand = _load_hand(args)
     run = validate(

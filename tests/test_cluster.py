@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from handdyn.errors import InputError
-from handdyn.pipelines.validation import _check_cluster_sees, unseen_paths
+from handdyn.pipelines.batch import _check_cluster_sees, unseen_paths
 
 pytestmark = pytest.mark.slow
 

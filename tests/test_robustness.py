@@ -16,7 +16,8 @@ from PIL import Image
 
 import handdyn
 from handdyn.metrics import compare
-from handdyn.pipelines.validation import smoothed_angles, validate
+from handdyn.pipelines.batch import validate
+from handdyn.pipelines.validation import smoothed_angles
 from handdyn.timeseries import TimeSeries, read_csv
 
 pytestmark = pytest.mark.slow

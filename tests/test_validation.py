@@ -141,7 +141,7 @@ def _outputs(folder):
 def test_parallel_and_dask_runs_give_the_serial_results(hand, tmp_path):
     from dask.distributed import LocalCluster
 
-    from handdyn.pipelines.validation import validate
+    from handdyn.pipelines.batch import validate
 
     data = tmp_path / "lab"
     data.mkdir()

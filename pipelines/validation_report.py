@@ -1,0 +1,201 @@
+"""The folder-level outputs of ``handdyn validate``: summary.csv, timings.csv and report.html
+(the paper's Tables 3 and 4 beside handdyn's, per-recording figures, what ran)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from handdyn.files import atomic_output, spreadsheet_safe
+from handdyn.marker_angles import MEASURED_JOINTS
+from handdyn.pipelines.validation import RecordingResult
+from handdyn.report import image, link, paragraph, table, write_report
+
+SUMMARY_COLUMNS = (
+    "recording", "side", "joint", "r", "endpoint_difference_percent", "tmc_pinch_rad", "tmc_in_barroso_range",
+    "tmc_in_leon_range", "limit_excess_rad", "status", "error",
+)
+
+
+def literature_ranges(config: dict) -> tuple[tuple[float, float], tuple[float, float]]:
+    mean, sd = config["literature"]["barroso_mean_sd"]
+    return (mean - sd, mean + sd), tuple(config["literature"]["leon_range"])
+
+
+def _within(value: float, bounds) -> bool:
+    return bool(bounds[0] <= value <= bounds[1])
+
+
+def write_summary(results: list[RecordingResult], config: dict, path: Path) -> None:
+    barroso, leon = literature_ranges(config)
+    with atomic_output(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(SUMMARY_COLUMNS)
+        for r in results:
+            if not r.ok:
+                writer.writerow([spreadsheet_safe(r.name), r.side, "", "", "", "", "", "", "", r.status,
+                                 spreadsheet_safe(r.reason)])
+                continue
+            tmc = r.tmc_pinch_rad
+            # Without a measured TMC angle the model's thumb_tmc holds still: no Q1 to compare.
+            tmc_cells = ([f"{tmc:.4f}", _within(tmc, barroso), _within(tmc, leon)]
+                         if "thumb_tmc" in r.measured_joints else ["", "", ""])
+            by_joint = {m.joint: m for m in r.metrics}
+            for joint in r.measured_joints:
+                m = by_joint[joint]
+                writer.writerow([
+                    spreadsheet_safe(r.name), r.side, joint, f"{m.r:.6f}", f"{m.endpoint_difference_percent:.4f}",
+                    *tmc_cells, f"{m.limit_excess_rad:.6g}", r.status, spreadsheet_safe(r.reason) if r.accepted else "",
+                ])
+
+
+def write_timings(results: list[RecordingResult], path: Path) -> None:
+    """Computation time per recording (Table 4). Kept out of summary.csv, whose content depends
+    on the input alone and is byte-identical from run to run."""
+    with atomic_output(path) as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(("recording", "seconds", "status"))
+        for r in results:
+            writer.writerow([r.name, f"{r.seconds:.4f}", "resumed" if r.resumed else ("ok" if r.ok else "failed")])
+
+
+def _described_as_synthetic(data_dir: Path) -> bool:
+    """Whether the recordings' folder says they are synthetic (the shipped sample data does)."""
+    readme = data_dir / "README.md"
+    try:
+        return readme.is_file() and "synthetic" in readme.read_text(errors="replace")[:4000].lower()
+    except OSError:
+        return False
+
+
+def write_folder_report(results: list[RecordingResult], config: dict, path: Path,
+                        data_dir: Path | None = None) -> None:
+    ok = [r for r in results if r.ok]
+    barroso, leon = literature_ranges(config)
+    paper3, paper4 = config["paper"]["table3"], config["paper"]["table4"]
+    measured = [m for r in ok for m in r.metrics if m.joint in r.measured_joints]
+
+    def per_joint(r, cell):
+        by_joint = {m.joint: m for m in r.metrics}
+        return [cell(by_joint[j]) if j in r.measured_joints else "-" for j in MEASURED_JOINTS]
+
+    rs = [m.r for m in measured]
+    diffs = [m.endpoint_difference_percent for m in measured]
+    sections = []
+    if measured:
+        sections.append(("Table 3: expected vs obtained (thumb and index joints)", [
+            table(
+                ["", "paper", "handdyn"],
+                [
+                    ["r, lowest", f"{paper3['r_min']:.4f}", f"{min(rs):.4f}"],
+                    ["r, highest", f"{paper3['r_max']:.4f}", f"{max(rs):.4f}"],
+                    ["end-point difference, lowest [%]", f"{paper3['difference_min_percent']:.2f}", f"{min(diffs):.3g}"],
+                    ["end-point difference, highest [%]", f"{paper3['difference_max_percent']:.2f}", f"{max(diffs):.3g}"],
+                    ["end-point difference, mean [%]", f"{paper3['difference_mean_percent']:.2f}", f"{np.mean(diffs):.3g}"],
+                ],
+            ),
+            paragraph("Correlation coefficient r per recording and joint:"),
+            table(
+                ["recording"] + list(MEASURED_JOINTS),
+                [[r.name] + per_joint(r, lambda m: f"{m.r:.4f}") for r in ok],
+            ),
+            paragraph("End-point difference [%] per recording and joint:"),
+            table(
+                ["recording"] + list(MEASURED_JOINTS),
+                [[r.name] + per_joint(r, lambda m: f"{m.endpoint_difference_percent:.3g}") for r in ok],
+            ),
+        ]))
+    rows = []
+    for k, r in enumerate(results):
+        paper_s = paper4["seconds"][k] if k < len(paper4["seconds"]) else float("nan")
+        paper_q = paper4["tmc_pinch_rad"][k] if k < len(paper4["tmc_pinch_rad"]) else float("nan")
+        if r.ok and "thumb_tmc" not in r.measured_joints:
+            rows.append([r.name, f"{paper_s:.3f}", f"{r.seconds:.3f}", f"{paper_q:.4f}", "not measured", "", ""])
+        elif r.ok:
+            rows.append([r.name, f"{paper_s:.3f}", f"{r.seconds:.3f}", f"{paper_q:.4f}", f"{r.tmc_pinch_rad:.4f}",
+                         "yes" if _within(r.tmc_pinch_rad, barroso) else "no",
+                         "yes" if _within(r.tmc_pinch_rad, leon) else "no"])
+        else:
+            rows.append([r.name, f"{paper_s:.3f}", r.status, f"{paper_q:.4f}", "", "", ""])
+    sections.append(("Table 4: TMC angle in the pinch posture and computation time", [
+        paragraph(f"Barroso: {config['literature']['barroso_mean_sd'][0]} ± {config['literature']['barroso_mean_sd'][1]} rad "
+                  f"({barroso[0]:.4f} to {barroso[1]:.4f}); Leon: {leon[0]} to {leon[1]} rad. The paper's k-th "
+                  "subject is set beside our k-th recording. handdyn's time covers the whole processing of the "
+                  "recording (reading, angles, smoothing, RNEA, ABA, metrics); the paper's is MotionSolve's."),
+        table(["recording", "paper time [s]", "handdyn time [s]", "paper Q1 [rad]", "handdyn Q1 [rad]",
+               "within Barroso", "within Leon"], rows),
+    ]))
+    scaled = [r for r in ok if r.scaled_metrics]
+    if scaled:
+        rows = []
+        for r in scaled:
+            plain = {m.joint: m for m in r.metrics}
+            for m in r.scaled_metrics:
+                if m.joint in MEASURED_JOINTS:
+                    p = plain[m.joint]
+                    rows.append([r.name, m.joint, f"{p.r:.4f}", f"{m.r:.4f}", f"{p.endpoint_difference_percent:.3g}",
+                                 f"{m.endpoint_difference_percent:.3g}", f"{np.degrees(p.obtained_final_rad):.1f}",
+                                 f"{np.degrees(m.obtained_final_rad):.1f}"])
+        sections.append(("Normalised to the generic model (the paper) vs the subject's own scaled model", [
+            paragraph("Scaled: each subject's model scaled from the markers (handdyn.scaling; "
+                      "NAME/scaled/subject.urdf), driven by the raw measured angles, no normalisation."),
+            table(["recording", "scale: index proximal", "thumb metacarpal", "palm"], [
+                [r.name] + [f"{r.scale_ratios[k]:.3f}" for k in ("index_proximal", "thumb_metacarpal", "palm")]
+                for r in scaled]),
+            table(["recording", "joint", "r normalised", "r scaled", "end-point diff. normalised [%]",
+                   "end-point diff. scaled [%]", "final angle normalised [deg]", "final angle scaled [deg]"], rows),
+        ]))
+    compared = [r for r in ok if r.method_difference_deg]
+    if compared:
+        sections.append(("Inverse kinematics vs the paper's plane projection", [
+            paragraph("RMS difference between the two methods' smoothed joint angles [deg], and the median RMS "
+                      "distance between model and measured markers after inverse kinematics. The plane "
+                      "projection's TMC angle is measured from a different zero (Barroso's frame), so its "
+                      "difference is mostly an offset; the simulation uses the inverse-kinematics angles."),
+            table(["recording"] + list(MEASURED_JOINTS) + ["IK marker error [mm]"],
+                  [[r.name] + [f"{r.method_difference_deg[j]:.2f}" for j in MEASURED_JOINTS]
+                   + [f"{1e3 * r.ik_rms_error_m:.2f}"] for r in compared]),
+        ]))
+    sections.append(("Side, plausibility and smoothing", [
+        paragraph("Each recording's hand (a left hand is mirrored onto the right-hand model), the plausibility "
+                  "checks on its raw angles and markers (handdyn.plausibility), and what the smoothing removed: "
+                  "the RMS of raw minus smoothed angle per joint [deg]."),
+        table(["recording", "side", "status", "findings", "smoothing"] + list(MEASURED_JOINTS), [
+            [r.name, r.side or "-", r.status, r.reason if r.findings else "-", r.smoothing or "-"]
+            + [f"{np.degrees(r.smoothing_rms_rad[j]):.2f}" if j in r.smoothing_rms_rad else "-" for j in MEASURED_JOINTS]
+            for r in results]),
+        paragraph("The measured (raw) TMC angle at the end of the take beside Barroso's and Leon's ranges. Barroso's "
+                  "frame measures from its z axis (TMCD to TMCV), so this value depends on where those markers sit; "
+                  "the table above (Q1 in the pinch) compares the model's simulated TMC angle, as the paper does."),
+        table(["recording", "measured TMC at the end [rad]", "within Barroso", "within Leon"], [
+            [r.name, f"{r.tmc_measured_rad:.4f}", "yes" if _within(r.tmc_measured_rad, barroso) else "no",
+             "yes" if _within(r.tmc_measured_rad, leon) else "no"] for r in results if np.isfinite(r.tmc_measured_rad)]),
+    ]))
+    failed = [r for r in results if not r.ok]
+    if failed:
+        sections.append(("Recordings that failed or are implausible", [
+            table(["recording", "status", "reason"], [[r.name, r.status, r.reason] for r in failed])]))
+    for r in ok:
+        sections.append((f"{r.name}", [
+            image(f"{r.name}/index.png", f"{r.name} index"), image(f"{r.name}/thumb.png", f"{r.name} thumb"),
+            link(f"{r.name}/animation.html", "3D animation: expected (opaque) and simulated (translucent) hands"),
+        ] + ([image(f"{r.name}/methods.png", f"{r.name} methods")] if r.method_difference_deg else [])))
+    sections.append(("About these results", [paragraph(
+        "Angles follow the paper's marker method; each is smoothed (spline p = 0.998, normalised "
+        "abscissa) and normalised to the model's range from the initial pose to the lateral pinch "
+        "posture; middle, ring and small fingers follow the index. Torques by RNEA, simulation by ABA "
+        f"starting {'at rest' if config['dynamics'].get('start') == 'rest' else 'in the expected initial state'}."
+        + (" These recordings are synthetic, as their folder's README.md says (handdyn's sample data)."
+           if data_dir is not None and _described_as_synthetic(data_dir) else ""), "note")]))
+    processing, dynamics = config["processing"], config["dynamics"]
+    inputs = [("recordings", str(data_dir.resolve()) if data_dir is not None else ""),
+              ("protocol", str(processing.get("protocol", "paper"))), ("side", str(processing.get("side", "auto"))),
+              ("angles", str(processing.get("method", "plane"))),
+              ("smoothing", f"Butterworth {processing['smoothing_hz']:g} Hz" if processing.get("smoothing_hz")
+               else f"spline p = {processing.get('smoothing_p', 0.998):g}"),
+              ("gaps filled up to", f"{processing.get('max_gap_frames')} frames"),
+              ("simulation", f"{dynamics.get('integrator')} integrator, {dynamics.get('interpolation')} torque, "
+                             f"start {dynamics.get('start')}")]
+    write_report(path, "handdyn validation of the lateral pinch model", sections, inputs)

@@ -343,7 +343,9 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--trials", type=int, default=200, help="cohort size of section 6")
     parser.add_argument("--batch", type=int, default=100, help="trials of section 2")
+    parser.add_argument("--sections", default="1,2,3,4,5,6", help="which sections to run (default: all)")
     args = parser.parse_args()
+    sections = {int(k) for k in args.sections.split(",")}
 
     hand = handdyn.load_hand()
     try:
@@ -362,31 +364,37 @@ def main() -> int:
     columns = [("engine", -52, str), ("setting", -26, str), ("seconds", 10, ms), ("evaluations", 7, str),
                ("max_error_rad", 9, lambda x: f"{x:.1e}"), ("estimate_rad", 9, lambda x: f"{x:.1e}"),
                ("vs_mujoco_equal_accuracy", 7, lambda x: f"{x:.2f}x")]
-    forward = []
-    for reading in ("logistic", "appended"):
-        rows = forward_table(hand, reading, args.repeats, with_mujoco)
-        forward += rows
-        print(f"1. Forward simulation, {reading} torques (15 DOF); errors: largest over the output against DOP853"
-              " at rtol 1e-12 (MuJoCo: at its end point)")
-        _print_rows(rows, columns)
-        print()
-    batch = batch_table(hand, args.batch, max(3, args.repeats // 2), with_mujoco)
-    print(f"2. Batches of {args.batch} trials")
-    _print_rows(batch, [("engine", -52, str), ("setting", -26, str), ("seconds", 10, ms),
-                        ("worst_end_error_rad", 9, lambda x: f"{x:.1e}")])
-    inverse = inverse_table(hand, args.repeats, with_mujoco)
-    print("\n3. Inverse dynamics, 4300 samples")
-    _print_rows(inverse, [("case", -80, str), ("seconds", 10, ms)])
-    walls = wall_table(max(3, args.repeats // 2))
-    print("\n4. Wall times (fresh processes)")
-    for name, w in walls.items():
-        print(f"{name:<60} best {w['best_s']:.2f} s, median {w['median_s']:.2f} s")
-    extensions = extension_table(hand, args.repeats)
-    print("\n5. Extensions")
-    _print_rows(extensions, [("case", -100, str), ("seconds", 10, ms)])
-    throughput = {workers: cohort(args.trials, workers) for workers in (1, 2)}
-    print(f"\n6. Cohort of {args.trials} trials (compute only): "
-          + ", ".join(f"{w} process{'es' if w > 1 else ''}: {r:.1f} trials/s" for w, r in throughput.items()))
+    forward, batch, inverse, walls, extensions, throughput = [], [], [], {}, [], {}
+    if 1 in sections:
+        for reading in ("logistic", "appended"):
+            rows = forward_table(hand, reading, args.repeats, with_mujoco)
+            forward += rows
+            print(f"1. Forward simulation, {reading} torques (15 DOF); errors: largest over the output against DOP853"
+                  " at rtol 1e-12 (MuJoCo: at its end point)")
+            _print_rows(rows, columns)
+            print()
+    if 2 in sections:
+        batch = batch_table(hand, args.batch, max(3, args.repeats // 2), with_mujoco)
+        print(f"2. Batches of {args.batch} trials")
+        _print_rows(batch, [("engine", -52, str), ("setting", -26, str), ("seconds", 10, ms),
+                            ("worst_end_error_rad", 9, lambda x: f"{x:.1e}")])
+    if 3 in sections:
+        inverse = inverse_table(hand, args.repeats, with_mujoco)
+        print("\n3. Inverse dynamics, 4300 samples")
+        _print_rows(inverse, [("case", -80, str), ("seconds", 10, ms)])
+    if 4 in sections:
+        walls = wall_table(max(3, args.repeats // 2))
+        print("\n4. Wall times (fresh processes)")
+        for name, w in walls.items():
+            print(f"{name:<60} best {w['best_s']:.2f} s, median {w['median_s']:.2f} s")
+    if 5 in sections:
+        extensions = extension_table(hand, args.repeats)
+        print("\n5. Extensions")
+        _print_rows(extensions, [("case", -100, str), ("seconds", 10, ms)])
+    if 6 in sections:
+        throughput = {workers: cohort(args.trials, workers) for workers in (1, 2)}
+        print(f"\n6. Cohort of {args.trials} trials (compute only): "
+              + ", ".join(f"{w} process{'es' if w > 1 else ''}: {r:.1f} trials/s" for w, r in throughput.items()))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps({
         "machine": machine, "forward": forward, "batch": batch, "inverse": inverse, "wall": walls,

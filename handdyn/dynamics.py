@@ -232,6 +232,13 @@ class _Knots:
         O(h^6) between them, so the output is as accurate as the steps."""
         if self.a is None:
             raise ValueError("this run kept no accelerations: it was not run for dense output")
+        native = _native_module()
+        if native is not None and hasattr(native, "dense_output"):
+            single = self.q.ndim == 2
+            shaped = (lambda x: np.ascontiguousarray(x[:, None])) if single else np.ascontiguousarray
+            q, v = native.dense_output(np.ascontiguousarray(self.time), shaped(self.q), shaped(self.v),
+                                       shaped(self.a), np.ascontiguousarray(time), os.cpu_count() or 1)
+            return (q[:, 0], v[:, 0]) if single else (q, v)
         angles = quintic_hermite(self.time, self.q, self.v, self.a)
         return angles(time), angles(time, 1)
 

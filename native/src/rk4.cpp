@@ -48,6 +48,60 @@ struct Passive {
   }
 };
 
+// The quintic Hermite through (q, v, a) at the knots, and its derivative, at the sorted ``times``:
+// the dense output of an RK4 run (handdyn.interpolation.QuinticHermite's polynomial, in the
+// Hermite basis). knots (S+1); q, v, a (S+1, B, nv); times (N) -> q, v at the times (N, B, nv).
+nb::tuple dense_output(Input1 knots, Input3 q, Input3 v, Input3 a, Input1 times, int threads) {
+  const size_t count = knots.shape(0), batch = q.shape(1), nv = q.shape(2), n = times.shape(0);
+  if (count < 2 || q.shape(0) != count || v.shape(0) != count || a.shape(0) != count || v.shape(1) != batch ||
+      a.shape(1) != batch || v.shape(2) != nv || a.shape(2) != nv)
+    throw std::invalid_argument("handdyn_native.dense_output: inconsistent array shapes");
+  const size_t width = batch * nv;
+  double* q_out = new double[n * width];
+  double* v_out = new double[n * width];
+  {
+    nb::gil_scoped_release release;
+    const double* x = knots.data();
+    const double* t = times.data();
+    auto work = [&](size_t begin, size_t end) {
+      size_t k = 0;
+      for (size_t i = begin; i < end; ++i) {
+        const double ti = t[i];
+        while (k + 2 < count && ti >= x[k + 1]) ++k;  // the times are sorted: the interval only moves on
+        while (k > 0 && ti < x[k]) --k;
+        const double h = x[k + 1] - x[k], s = (ti - x[k]) / h, s2 = s * s, s3 = s2 * s, s4 = s2 * s2, s5 = s4 * s;
+        const double b0 = 1 - 10 * s3 + 15 * s4 - 6 * s5, b1 = (s - 6 * s3 + 8 * s4 - 3 * s5) * h;
+        const double b2 = 0.5 * (s2 - 3 * s3 + 3 * s4 - s5) * h * h, b3 = 10 * s3 - 15 * s4 + 6 * s5;
+        const double b4 = (-4 * s3 + 7 * s4 - 3 * s5) * h, b5 = 0.5 * (s3 - 2 * s4 + s5) * h * h;
+        const double d0 = (-30 * s2 + 60 * s3 - 30 * s4) / h, d1 = 1 - 18 * s2 + 32 * s3 - 15 * s4;
+        const double d2 = 0.5 * (2 * s - 9 * s2 + 12 * s3 - 5 * s4) * h, d3 = -d0;
+        const double d4 = -12 * s2 + 28 * s3 - 15 * s4, d5 = 0.5 * (3 * s2 - 8 * s3 + 5 * s4) * h;
+        const double *q0 = q.data() + k * width, *q1 = q0 + width, *v0 = v.data() + k * width, *v1 = v0 + width;
+        const double *a0 = a.data() + k * width, *a1 = a0 + width;
+        double* qo = q_out + i * width;
+        double* vo = v_out + i * width;
+        for (size_t j = 0; j < width; ++j) {
+          qo[j] = b0 * q0[j] + b1 * v0[j] + b2 * a0[j] + b3 * q1[j] + b4 * v1[j] + b5 * a1[j];
+          vo[j] = d0 * q0[j] + d1 * v0[j] + d2 * a0[j] + d3 * q1[j] + d4 * v1[j] + d5 * a1[j];
+        }
+      }
+    };
+    const size_t workers = std::min<size_t>(std::max(1, threads), std::max<size_t>(1, n / 512));
+    if (workers <= 1) {
+      work(0, n);
+    } else {
+      std::vector<std::thread> pool;
+      for (size_t w = 0; w < workers; ++w) pool.emplace_back(work, n * w / workers, n * (w + 1) / workers);
+      for (auto& th : pool) th.join();
+    }
+  }
+  auto own = [&](double* p) {
+    nb::capsule owner(p, [](void* ptr) noexcept { delete[] static_cast<double*>(ptr); });
+    return Output3(p, {n, batch, nv}, owner);
+  };
+  return nb::make_tuple(own(q_out), own(v_out));
+}
+
 class Engine {
  public:
   explicit Engine(const std::string& archive) {
@@ -210,6 +264,8 @@ class Engine {
 NB_MODULE(handdyn_native, m) {
   m.doc() = "The RK4 loop of handdyn.simulate over Pinocchio's C++ ABA (handdyn falls back to Python without it).";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  m.def("dense_output", &dense_output, nb::arg("knots"), nb::arg("q"), nb::arg("v"), nb::arg("a"), nb::arg("times"),
+        nb::arg("threads") = 1, "The quintic Hermite dense output of an RK4 run: q and v at the times, each (N, B, nv).");
   nb::class_<Engine>(m, "Engine")
       .def(nb::init<const std::string&>(), nb::arg("archive"), "A model from pinocchio.Model.saveToString().")
       .def_prop_ro("nv", &Engine::nv)

@@ -315,12 +315,13 @@ def _found(hand, recording, mapping, marker_set, protocol=None, side="auto"):
 
 
 def ik_from_recording(
-    hand: Hand, path: str | Path, mapping: dict[str, str] | None = None, marker_set: str | Path | None = None,
+    hand: Hand, path, mapping: dict[str, str] | None = None, marker_set: str | Path | None = None,
     smoothing_p: float | None = 0.998, scale_to_subject: bool = True, calibration: str | Path | bool = False,
     accept_residual: bool = True, residual_limit_m: float = RESIDUAL_LIMIT_M, residual_fraction: float = RESIDUAL_FRACTION,
     protocol: str | None = None, side: str = "auto",
 ) -> IKResult:
-    """IK of a recording: the paper's markers found by label, smoothed (unless ``smoothing_p`` is
+    """IK of a recording (``path``: a file, or a :class:`~handdyn.recordings.Recording` already
+    read): the paper's markers found by label, smoothed (unless ``smoothing_p`` is
     None), missing markers left out frame by frame, on the recording's own time.
 
     ``calibration``: fit the subject's own hand first (handdyn.calibration) on the take itself
@@ -335,9 +336,9 @@ def ik_from_recording(
     from dataclasses import replace
 
     from handdyn.model_markers import calibration_priors, packaged_marker_set
-    from handdyn.recordings import read_recording
+    from handdyn.recordings import as_recording, read_recording
 
-    recording = read_recording(path)
+    recording = as_recording(path)
     if protocol not in (None, "paper") and marker_set is None:
         marker_set = packaged_marker_set(protocol)
     solver, raw = _found(hand, recording, mapping, marker_set, protocol if protocol != "paper" else None, side)

@@ -173,6 +173,12 @@ def gap_runs(missing: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
 
 
+def as_recording(source) -> Recording:
+    """``source`` if it is a :class:`Recording` already, else the file it names, read: so that
+    a pipeline reads a recording once and hands the data on."""
+    return source if isinstance(source, Recording) else read_recording(source)
+
+
 def read_recording(path: str | Path) -> Recording:
     """Read a recording, choosing the reader by the file's suffix (.csv, .c3d, .trc)."""
     path = Path(path)

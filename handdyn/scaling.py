@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -28,7 +27,7 @@ from handdyn.hand import load_hand
 from handdyn.markerset import find_markers
 from handdyn.model_markers import load_marker_set
 from handdyn.parameters import FINGERS, HandParameters, load_parameters
-from handdyn.recordings import read_recording
+from handdyn.recordings import as_recording
 
 HAND_MASS_FRACTION = 0.006  # Dempster (1955), via Winter's table of segment parameters
 SEGMENT_MARKERS = {
@@ -106,11 +105,12 @@ def apply_ratios(params: HandParameters, ratios: dict[str, float], palm: float) 
     return replace(params, segments=segments, motionview_points=scaled, source="scaled")
 
 
-def subject_urdf(path: str | Path, mapping: dict[str, str] | None = None, body_mass: float | None = None):
-    """URDF text of the subject measured in a recording, and the segment ratios."""
+def subject_urdf(path, mapping: dict[str, str] | None = None, body_mass: float | None = None):
+    """URDF text of the subject measured in a recording (a file, or a Recording already read),
+    and the segment ratios."""
     from handdyn.urdf_builder import build_urdf
 
-    recording = read_recording(path)
+    recording = as_recording(path)
     names = tuple(sorted({m for pair in SEGMENT_MARKERS.values() for m in pair if m != "BASE"}
                          | {"TMCD", "TMCV", "RSP"}))
     lengths = measure(find_markers(recording, mapping, names=names))

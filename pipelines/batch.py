@@ -172,7 +172,7 @@ def process_recording(task: tuple) -> RecordingResult:
             "smoothing": result.smoothing, "smoothing_rms_rad": result.smoothing_rms_rad, "notes": result.notes,
             "tmc_measured_rad": result.tmc_measured_rad,
         }))
-    return replace(result, angles=None, run=None, plane_angles=None, scaled_run=None, subject_urdf=None,
+    return replace(result, angles=None, run=None, plane_angles=None, scaled_run=None, subject_urdf=None, recording=None,
                    measurement=None, joints_measured=result.measured_joints)
 
 

@@ -31,7 +31,7 @@ from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write
 from handdyn.plausibility import Limits
 from handdyn.plots import save_joints_figure
 from handdyn.protocols import load_protocol
-from handdyn.recordings import read_recording
+from handdyn.recordings import Recording, as_recording, read_recording
 from handdyn.scaling import subject_urdf
 from handdyn.signals import SmoothingSpline, normalise_to_range
 from handdyn.timeseries import TimeSeries
@@ -70,11 +70,12 @@ def measurement_options(config: dict) -> dict:
     }
 
 
-def measure_file(path: str | Path, config: dict, mapping: dict[str, str] | None = None) -> Measurement:
-    """Steps 1-5 for one recording: read -> markers by protocol -> gaps -> side -> raw angles ->
-    plausibility -> smoothing (handdyn.measure). Times are the recording's own."""
+def measure_file(path, config: dict, mapping: dict[str, str] | None = None) -> Measurement:
+    """Steps 1-5 for one recording (a file, or a Recording already read): read -> markers by
+    protocol -> gaps -> side -> raw angles -> plausibility -> smoothing (handdyn.measure). Times
+    are the recording's own."""
     protocol = load_protocol(config["processing"]["protocol"])
-    return measure(read_recording(path), protocol, mapping, **measurement_options(config))
+    return measure(as_recording(path), protocol, mapping, **measurement_options(config))
 
 
 def smoothed_angles(
@@ -168,6 +169,7 @@ class RecordingResult:
     findings: list = field(default_factory=list)  # plausibility findings (handdyn.plausibility)
     accepted: bool = False                         # implausible, run anyway (--accept-implausible)
     measurement: Measurement | None = None
+    recording: Recording | None = None  # the data as read: everything after reads it from here
 
     @property
     def ok(self) -> bool:
@@ -208,7 +210,9 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
         result.error = f"unknown method '{method}': expected one of {', '.join(METHODS)}"
         return result
     try:
-        measurement = measure_file(path, config, mapping)
+        recording = read_recording(path)  # read once: the IK, the scaling and the export take the data
+        result.recording = recording
+        measurement = measure_file(recording, config, mapping)
         result.measurement, result.side, result.findings = measurement, measurement.side, measurement.findings
         result.smoothing, result.smoothing_rms_rad = measurement.smoothing, measurement.smoothing_rms_rad
         result.notes = measurement.notes
@@ -221,7 +225,7 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
             return result
         if method == "ik":
             # Raw markers -> IK angles -> the paper's smoothing spline, as the plane method does.
-            ik = ik_from_recording(hand, path, mapping, None, smoothing_p=None)
+            ik = ik_from_recording(hand, recording, mapping, None, smoothing_p=None)
             time = ik.angles.time
             smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), float(processing["smoothing_p"]),
                                      normalize=bool(processing["normalize_abscissa"]))(time)
@@ -236,7 +240,7 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
         result.run = run_dynamics(hand, expected, config["dynamics"], v0=initial_velocity(expected, config["dynamics"]))
         result.metrics = result.run.metrics
         if processing.get("scaled", False):
-            result.subject_urdf, result.scale_ratios = subject_urdf(path, mapping)
+            result.subject_urdf, result.scale_ratios = subject_urdf(recording, mapping)
             subject = _hand_from_text(result.subject_urdf)
             raw = raw_expected(subject, result.angles)
             result.scaled_run = run_dynamics(subject, raw, config["dynamics"], v0=initial_velocity(raw, config["dynamics"]))
@@ -272,14 +276,13 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
         write_dynamics_files(result.scaled_run, folder / "scaled")
     if export == "opensim":
         from handdyn.opensim import write_storage, write_trc
-        from handdyn.recordings import read_recording
 
         target = folder / "opensim"
         target.mkdir(exist_ok=True)
         write_storage(target / "expected.mot", run.expected)
         write_storage(target / "simulated.mot", run.simulation.q)
         write_storage(target / "torques.sto", run.torques)
-        recording = read_recording(result.path)
+        recording = result.recording if result.recording is not None else read_recording(result.path)
         write_trc(target / "markers.trc", recording.time - recording.time[0], recording.markers, recording.frame_rate)
 
 

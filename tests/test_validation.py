@@ -156,3 +156,30 @@ def test_parallel_and_dask_runs_give_the_serial_results(hand, tmp_path):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         validate(hand, data, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=quiet)
     assert _outputs(tmp_path / "dask") == serial
+
+
+def test_a_recording_is_read_once_whatever_runs_on_it(hand, tmp_path, monkeypatch):
+    """The plane angles, the IK, the subject scaling and the OpenSim export all take the data
+    read once (issue 15: pass data, not paths)."""
+    import handdyn.recordings as recordings
+    from handdyn.pipelines import validation
+    from handdyn.pipelines.validation import load_config, validate_recording, write_recording_outputs
+
+    reads = []
+    original = recordings.read_recording
+
+    def counted(path, *args, **kwargs):
+        reads.append(str(path))
+        return original(path, *args, **kwargs)
+
+    monkeypatch.setattr(validation, "read_recording", counted)
+    monkeypatch.setattr(recordings, "read_recording", counted)
+    config = load_config()
+    config["processing"]["method"], config["processing"]["scaled"] = "ik", True
+    result = validate_recording(hand, DATA / "subject2.csv", config, None)
+    assert result.ok, result.error
+    result.name = "subject2"
+    (tmp_path / "subject2").mkdir()
+    write_recording_outputs(hand, result, tmp_path, export="opensim")
+    assert (tmp_path / "subject2" / "opensim" / "markers.trc").is_file()
+    assert reads == [str(DATA / "subject2.csv")]

@@ -258,17 +258,11 @@ class _Incomplete(Exception):
 
 
 def _minimal_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation that takes unit vector a onto unit vector b."""
+    """The smallest rotation that takes unit vector a onto unit vector b (SciPy's
+    ``align_vectors`` of one pair is that rotation)."""
     from scipy.spatial.transform import Rotation
 
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), float(a.dot(b))
-    if s < 1e-15:
-        if c > 0:
-            return np.eye(3)
-        other = np.eye(3)[int(np.argmin(np.abs(a)))]
-        return Rotation.from_rotvec(np.pi * _unit(np.cross(a, other))).as_matrix()
-    return Rotation.from_rotvec(axis / s * np.arctan2(s, c)).as_matrix()
+    return Rotation.align_vectors(b[None], a[None])[0].as_matrix()
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from scipy.interpolate import Akima1DInterpolator, make_interp_spline
 from handdyn.errors import InputError, SimulationError
 from handdyn.hand import Hand
 from handdyn.interpolation import Interpolant, quintic_hermite
+from handdyn.native import native_module as _native_module
 from handdyn.options import (  # noqa: F401 (re-exported: the choices belong to these functions)
     DEFAULT_TOLERANCE,
     DERIVATIVE_SCHEMES,
@@ -312,18 +313,6 @@ def native_available() -> bool:
     """Whether the compiled RK4 loop (the ``handdyn-native`` package) is there and in use
     (``HANDDYN_NATIVE=0`` turns it off)."""
     return _native_module() is not None
-
-
-def _native_module():
-    if os.environ.get("HANDDYN_NATIVE", "1") == "0":
-        return None
-    try:
-        import handdyn_native
-    except ImportError:
-        return None
-    if getattr(handdyn_native, "PINOCCHIO_VERSION", None) != pin.__version__:
-        return None  # built against another Pinocchio: its model format may differ
-    return handdyn_native
 
 
 _ENGINES: dict[int, tuple] = {}

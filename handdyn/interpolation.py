@@ -10,8 +10,12 @@ tested against SciPy (``Akima1DInterpolator``, ``BPoly.from_derivatives``).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from scipy.interpolate import PPoly
+
+from handdyn.native import native_module
 
 # SciPy's Akima1DInterpolator treats a breakpoint as flat (slope = mean of the neighbouring
 # secants) where its weights fall below this fraction of their largest value; kept equal to it.
@@ -27,8 +31,9 @@ def _akima_secants(x: np.ndarray, y: np.ndarray, j: np.ndarray) -> np.ndarray:
     m = (y[inner - 1] - y[inner - 2]) / step
     first, second = (y[1] - y[0]) / (x[1] - x[0]), (y[2] - y[1]) / (x[2] - x[1])
     last, before = (y[-1] - y[-2]) / (x[-1] - x[-2]), (y[-2] - y[-3]) / (x[-2] - x[-3])
-    for index, value in ((0, 3 * first - 2 * second), (1, 2 * first - second),
-                         (n + 1, 2 * last - before), (n + 2, 3 * last - 2 * before)):
+    extrapolated_first, extrapolated_last = 2 * first - second, 2 * last - before  # as SciPy, one after the other
+    for index, value in ((0, 2 * extrapolated_first - first), (1, extrapolated_first),
+                         (n + 1, extrapolated_last), (n + 2, 2 * extrapolated_last - last)):
         m[j == index] = value
     return m
 
@@ -36,18 +41,28 @@ def _akima_secants(x: np.ndarray, y: np.ndarray, j: np.ndarray) -> np.ndarray:
 def _largest_weight(x: np.ndarray, y: np.ndarray, batched: bool):
     """The largest Akima weight sum of the whole series (of each series, ``batched``): SciPy takes
     a point as flat where its weights are below AKIMA_BREAK times this."""
+    native = native_module()
+    if native is not None and hasattr(native, "akima_largest") and x.size >= 3:
+        series = y.reshape(y.shape[0], y.shape[1], -1) if batched else y.reshape(y.shape[0], 1, -1)
+        largest = native.akima_largest(np.ascontiguousarray(x, dtype=float),
+                                       np.ascontiguousarray(series, dtype=float), os.cpu_count() or 1)
+        return largest.reshape((1, -1) + (1,) * (y.ndim - 2)) if batched else largest[0]
     m = np.diff(y, axis=0)
     m /= np.diff(x).reshape((-1,) + (1,) * (y.ndim - 1))
     if x.size < 6:  # short: the extrapolated secants are most of it
-        m = np.concatenate([(3 * m[0] - 2 * m[1])[None], (2 * m[0] - m[1])[None], m,
-                            (2 * m[-1] - m[-2])[None], (3 * m[-1] - 2 * m[-2])[None]])
+        e1, f1 = 2.0 * m[0] - m[1], 2.0 * m[-1] - m[-2]
+        m = np.concatenate([(2.0 * e1 - m[0])[None], e1[None], m, f1[None], (2.0 * f1 - m[-1])[None]])
         dm = np.abs(np.diff(m, axis=0))
         return _series_max(dm[2:] + dm[:-2], batched)
     dm = np.abs(np.diff(m, axis=0))
     inner = _series_max(dm[2:] + dm[:-2], batched)
-    # The four sums that involve the extrapolated secants, from the first and last three secants.
-    ends = np.concatenate([(3 * m[0] - 2 * m[1])[None], (2 * m[0] - m[1])[None], m[:3], m[-3:],
-                           (2 * m[-1] - m[-2])[None], (3 * m[-1] - 2 * m[-2])[None]])
+    # The four sums that involve the extrapolated secants, from the first and last three secants
+    # (extrapolated as SciPy does it, one after the other).
+    e1 = 2.0 * m[0] - m[1]
+    e0 = 2.0 * e1 - m[0]
+    f1 = 2.0 * m[-1] - m[-2]
+    f2 = 2.0 * f1 - m[-1]
+    ends = np.stack([e0, e1, m[0], m[1], m[2], m[-3], m[-2], m[-1], f1, f2])
     head, tail = np.abs(np.diff(ends[:5], axis=0)), np.abs(np.diff(ends[5:], axis=0))
     edge = np.concatenate([head[2:] + head[:-2], tail[2:] + tail[:-2]])
     edge = _series_max(edge, batched)

@@ -24,6 +24,7 @@ namespace nb = nanobind;
 using Vector = Eigen::VectorXd;
 using Map = Eigen::Map<Eigen::VectorXd>;
 using ConstMap = Eigen::Map<const Eigen::VectorXd>;
+using Output1 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1>>;
 using Output2 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1>>;
 using Output3 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
 using Input1 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1>>;
@@ -101,6 +102,58 @@ nb::tuple dense_output(Input1 knots, Input3 q, Input3 v, Input3 a, Input1 times,
   };
   return nb::make_tuple(own(q_out), own(v_out));
 }
+
+// The largest Akima weight sum |m_(i+2) - m_(i+1)| + |m_i - m_(i-1)| of each series of y (N, B, nv)
+// at the times x (N), the secants extrapolated linearly at both ends as SciPy's
+// Akima1DInterpolator does: the scale of its cutoff for flat points (handdyn.interpolation).
+// Without fused multiply-adds, so that it equals the NumPy computation bit for bit.
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+Output1 akima_largest(Input1 x, Input3 y, int threads) {
+  const size_t n = x.shape(0), batch = y.shape(1), nv = y.shape(2);
+  if (n < 3 || y.shape(0) != n) throw std::invalid_argument("handdyn_native.akima_largest: expected y (N >= 3, B, nv)");
+  double* out = new double[batch];
+  {
+    nb::gil_scoped_release release;
+    const double* xs = x.data();
+    const double* ys = y.data();
+    const size_t width = batch * nv;
+    auto work = [&](size_t begin, size_t end) {
+      std::vector<double> m(n + 3);
+      for (size_t b = begin; b < end; ++b) {
+        double largest = 0.0;
+        for (size_t j = 0; j < nv; ++j) {
+          const size_t column = b * nv + j;
+          for (size_t i = 0; i + 1 < n; ++i) m[i + 2] = (ys[(i + 1) * width + column] - ys[i * width + column]) / (xs[i + 1] - xs[i]);
+          m[1] = 2.0 * m[2] - m[3];
+          m[0] = 2.0 * m[1] - m[2];
+          m[n + 1] = 2.0 * m[n] - m[n - 1];
+          m[n + 2] = 2.0 * m[n + 1] - m[n];
+          for (size_t i = 0; i < n; ++i) {
+            const double f12 = std::abs(m[i + 3] - m[i + 2]) + std::abs(m[i + 1] - m[i]);
+            if (std::isnan(f12) || std::isnan(largest)) {
+              largest = std::numeric_limits<double>::quiet_NaN();  // as NumPy's max: NaN wins
+            } else if (f12 > largest) {
+              largest = f12;
+            }
+          }
+        }
+        out[b] = largest;
+      }
+    };
+    const size_t workers = std::min<size_t>(std::max(1, threads), batch);
+    if (workers <= 1) {
+      work(0, batch);
+    } else {
+      std::vector<std::thread> pool;
+      for (size_t w = 0; w < workers; ++w) pool.emplace_back(work, batch * w / workers, batch * (w + 1) / workers);
+      for (auto& th : pool) th.join();
+    }
+  }
+  nb::capsule owner(out, [](void* ptr) noexcept { delete[] static_cast<double*>(ptr); });
+  return Output1(out, {batch}, owner);
+}
+#pragma GCC pop_options
 
 class Engine {
  public:
@@ -264,6 +317,8 @@ class Engine {
 NB_MODULE(handdyn_native, m) {
   m.doc() = "The RK4 loop of handdyn.simulate over Pinocchio's C++ ABA (handdyn falls back to Python without it).";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  m.def("akima_largest", &akima_largest, nb::arg("x"), nb::arg("y"), nb::arg("threads") = 1,
+        "The largest Akima weight sum of each series of y (N, B, nv): (B,).");
   m.def("dense_output", &dense_output, nb::arg("knots"), nb::arg("q"), nb::arg("v"), nb::arg("a"), nb::arg("times"),
         nb::arg("threads") = 1, "The quintic Hermite dense output of an RK4 run: q and v at the times, each (N, B, nv).");
   nb::class_<Engine>(m, "Engine")

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <initializer_list>
 #include <thread>
 #include <vector>
 
@@ -32,6 +33,26 @@ using Input2 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shap
 using Input3 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
 
 namespace {
+
+// work(begin, end) over [0, items), split into contiguous ranges on up to ``threads`` threads.
+template <typename Work>
+void split_over_threads(size_t items, size_t threads, Work work) {
+  const size_t workers = std::min(std::max<size_t>(threads, 1), std::max<size_t>(items, 1));
+  if (workers == 1) {
+    work(size_t{0}, items);
+    return;
+  }
+  std::vector<std::thread> pool;
+  for (size_t w = 0; w < workers; ++w) pool.emplace_back(work, items * w / workers, items * (w + 1) / workers);
+  for (auto& thread : pool) thread.join();
+}
+
+// An owning NumPy array over a buffer made with new[].
+template <typename Array>
+Array owned(double* data, std::initializer_list<size_t> shape) {
+  nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  return Array(data, shape, owner);
+}
 
 // handdyn.passive.PassiveElements.torque, term by term in the same order.
 struct Passive {
@@ -87,20 +108,9 @@ nb::tuple dense_output(Input1 knots, Input3 q, Input3 v, Input3 a, Input1 times,
         }
       }
     };
-    const size_t workers = std::min<size_t>(std::max(1, threads), std::max<size_t>(1, n / 512));
-    if (workers <= 1) {
-      work(0, n);
-    } else {
-      std::vector<std::thread> pool;
-      for (size_t w = 0; w < workers; ++w) pool.emplace_back(work, n * w / workers, n * (w + 1) / workers);
-      for (auto& th : pool) th.join();
-    }
+    split_over_threads(n, std::min<size_t>(std::max(1, threads), std::max<size_t>(1, n / 512)), work);
   }
-  auto own = [&](double* p) {
-    nb::capsule owner(p, [](void* ptr) noexcept { delete[] static_cast<double*>(ptr); });
-    return Output3(p, {n, batch, nv}, owner);
-  };
-  return nb::make_tuple(own(q_out), own(v_out));
+  return nb::make_tuple(owned<Output3>(q_out, {n, batch, nv}), owned<Output3>(v_out, {n, batch, nv}));
 }
 
 // The largest Akima weight sum |m_(i+2) - m_(i+1)| + |m_i - m_(i-1)| of each series of y (N, B, nv)
@@ -141,17 +151,9 @@ Output1 akima_largest(Input1 x, Input3 y, int threads) {
         out[b] = largest;
       }
     };
-    const size_t workers = std::min<size_t>(std::max(1, threads), batch);
-    if (workers <= 1) {
-      work(0, batch);
-    } else {
-      std::vector<std::thread> pool;
-      for (size_t w = 0; w < workers; ++w) pool.emplace_back(work, batch * w / workers, batch * (w + 1) / workers);
-      for (auto& th : pool) th.join();
-    }
+    split_over_threads(batch, std::max(1, threads), work);
   }
-  nb::capsule owner(out, [](void* ptr) noexcept { delete[] static_cast<double*>(ptr); });
-  return Output1(out, {batch}, owner);
+  return owned<Output1>(out, {batch});
 }
 #pragma GCC pop_options
 
@@ -191,24 +193,14 @@ class Engine {
     double* tau = new double[n * nv];
     {
       nb::gil_scoped_release release;
-      const int workers = static_cast<int>(std::min<size_t>(std::max(1, threads), std::max<size_t>(n, 1)));
-      auto work = [&](int worker) {
+      split_over_threads(n, std::max(1, threads), [&](size_t begin, size_t end) {
         pinocchio::Data data(model_);
-        const size_t begin = n * worker / workers, end = n * (worker + 1) / workers;
         for (size_t k = begin; k < end; ++k)
           Map(tau + k * nv, nv_) = pinocchio::rnea(model_, data, ConstMap(q.data() + k * nv, nv_),
                                                    ConstMap(v.data() + k * nv, nv_), ConstMap(a.data() + k * nv, nv_));
-      };
-      if (workers == 1) {
-        work(0);
-      } else {
-        std::vector<std::thread> pool;
-        for (int w = 0; w < workers; ++w) pool.emplace_back(work, w);
-        for (auto& t : pool) t.join();
-      }
+      });
     }
-    nb::capsule owner(tau, [](void* x) noexcept { delete[] static_cast<double*>(x); });
-    return Output2(tau, {n, nv}, owner);
+    return owned<Output2>(tau, {n, nv});
   }
 
   // edges (S+1); tau_edges (S+1, B, nv); tau_mids (S, B, nv); q0, v0 (B, nv).
@@ -227,26 +219,15 @@ class Engine {
     double* a = new double[size];
     {
       nb::gil_scoped_release release;
-      const int workers = static_cast<int>(std::min<size_t>(std::max(1, threads), batch));
-      auto work = [&](int worker) {
+      split_over_threads(batch, std::max(1, threads), [&](size_t begin, size_t end) {
         pinocchio::Data data(model_);
-        for (size_t b = worker; b < batch; b += workers)
+        for (size_t b = begin; b < end; ++b)
           integrate(data, edges.data(), knots, tau_edges.data(), tau_mids.data(), q0.data() + b * nv,
                     v0.data() + b * nv, b, batch, dense, q, v, a);
-      };
-      if (workers == 1) {
-        work(0);
-      } else {
-        std::vector<std::thread> pool;
-        for (int w = 0; w < workers; ++w) pool.emplace_back(work, w);
-        for (auto& t : pool) t.join();
-      }
+      });
     }
-    auto own = [&](double* p) {
-      nb::capsule owner(p, [](void* x) noexcept { delete[] static_cast<double*>(x); });
-      return Output3(p, {knots, batch, nv}, owner);
-    };
-    return nb::make_tuple(own(q), own(v), own(a));
+    const std::initializer_list<size_t> shape = {knots, batch, nv};
+    return nb::make_tuple(owned<Output3>(q, shape), owned<Output3>(v, shape), owned<Output3>(a, shape));
   }
 
  private:

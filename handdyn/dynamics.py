@@ -316,17 +316,20 @@ def native_available() -> bool:
 
 
 _ENGINES: dict[int, tuple] = {}
+ENGINES_KEPT = 8  # models whose compiled copies are kept (a batch of scaled subjects makes one each)
 
 
 def _native_engine(model):
-    """The compiled loop's copy of ``model`` (kept while the model lives)."""
+    """The compiled loop's copy of ``model``, kept for the last few models used."""
     native = _native_module()
     if native is None:
         return None
-    entry = _ENGINES.get(id(model))
+    entry = _ENGINES.pop(id(model), None)
     if entry is None or entry[0] is not model:
         entry = (model, native.Engine(model.saveToString()))
-        _ENGINES[id(model)] = entry
+    _ENGINES[id(model)] = entry  # the most recent last
+    while len(_ENGINES) > ENGINES_KEPT:
+        _ENGINES.pop(next(iter(_ENGINES)))
     return entry[1]
 
 

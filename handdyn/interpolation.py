@@ -49,24 +49,10 @@ def _largest_weight(x: np.ndarray, y: np.ndarray, batched: bool):
         return largest.reshape((1, -1) + (1,) * (y.ndim - 2)) if batched else largest[0]
     m = np.diff(y, axis=0)
     m /= np.diff(x).reshape((-1,) + (1,) * (y.ndim - 1))
-    if x.size < 6:  # short: the extrapolated secants are most of it
-        e1, f1 = 2.0 * m[0] - m[1], 2.0 * m[-1] - m[-2]
-        m = np.concatenate([(2.0 * e1 - m[0])[None], e1[None], m, f1[None], (2.0 * f1 - m[-1])[None]])
-        dm = np.abs(np.diff(m, axis=0))
-        return _series_max(dm[2:] + dm[:-2], batched)
+    e1, f1 = 2.0 * m[0] - m[1], 2.0 * m[-1] - m[-2]  # extrapolated as SciPy does, one after the other
+    m = np.concatenate([(2.0 * e1 - m[0])[None], e1[None], m, f1[None], (2.0 * f1 - m[-1])[None]])
     dm = np.abs(np.diff(m, axis=0))
-    inner = _series_max(dm[2:] + dm[:-2], batched)
-    # The four sums that involve the extrapolated secants, from the first and last three secants
-    # (extrapolated as SciPy does it, one after the other).
-    e1 = 2.0 * m[0] - m[1]
-    e0 = 2.0 * e1 - m[0]
-    f1 = 2.0 * m[-1] - m[-2]
-    f2 = 2.0 * f1 - m[-1]
-    ends = np.stack([e0, e1, m[0], m[1], m[2], m[-3], m[-2], m[-1], f1, f2])
-    head, tail = np.abs(np.diff(ends[:5], axis=0)), np.abs(np.diff(ends[5:], axis=0))
-    edge = np.concatenate([head[2:] + head[:-2], tail[2:] + tail[:-2]])
-    edge = _series_max(edge, batched)
-    return np.maximum(edge, inner)
+    return _series_max(dm[2:] + dm[:-2], batched)
 
 
 def _series_max(values: np.ndarray, batched: bool):
@@ -75,21 +61,15 @@ def _series_max(values: np.ndarray, batched: bool):
     return values.max(axis=tuple(a for a in range(values.ndim) if a != 1), keepdims=True)
 
 
-def akima_slopes(x: np.ndarray, y: np.ndarray, at: np.ndarray | None = None, batched: bool = False,
-                 largest=None) -> np.ndarray:
-    """Akima's derivative estimates at the samples (x (N,), y (N, ...)) as SciPy computes them, at
-    the sample indices ``at`` (default: all); ``batched``: y is (N, B, ...), B series each as SciPy
-    would take it alone; ``largest``: what :func:`_largest_weight` returns, if known."""
-    at = np.arange(x.size) if at is None else np.asarray(at)
-    if y.shape[0] == 2:
-        return np.broadcast_to((y[1] - y[0]) / (x[1] - x[0]), (at.size,) + y.shape[1:]).copy()
+def _akima_slopes(x: np.ndarray, y: np.ndarray, at: np.ndarray, largest) -> np.ndarray:
+    """Akima's derivative estimates, as SciPy computes them, at the sample indices ``at`` of
+    x (N >= 3,), y (N, ...); ``largest``: what :func:`_largest_weight` returns for y."""
     m = _akima_secants(x, y, at[:, None] + np.arange(4))
     m0, m1, m2, m3 = m[:, 0], m[:, 1], m[:, 2], m[:, 3]
     f2 = np.abs(m1 - m0)
     f12 = np.abs(m3 - m2) + f2
     with np.errstate(invalid="ignore", divide="ignore"):
         slopes = m1 + (f2 / f12) * (m2 - m1)
-    largest = _largest_weight(x, y, batched) if largest is None else largest
     flat = f12 <= AKIMA_BREAK * largest
     if flat.any():
         slopes[flat] = (0.5 * (m0 + m3))[flat]
@@ -126,7 +106,7 @@ class Interpolant:
         h, s = h.reshape(shape), (d / h).reshape(shape)
         y0, y1 = self.y[k], self.y[k + 1]
         needed, where = np.unique(np.concatenate([k, k + 1]), return_inverse=True)
-        slopes = akima_slopes(self.x, self.y, needed, self.batched, self._largest)
+        slopes = _akima_slopes(self.x, self.y, needed, self._largest)
         d0, d1 = slopes[where[:k.size]], slopes[where[k.size:]]
         s2 = s * s
         s3 = s2 * s

@@ -139,11 +139,9 @@ def test_stale_recording_folders_are_removed(tmp_path):
     assert [r["recording"] for r in _summary(out)] == ["a"] * 6
 
 
-@pytest.mark.slow
-def test_ctrl_c_cancels_queued_work_and_exits_130_at_once(tmp_path):
-    import signal
-    import time
-
+def _validate_on_two_workers(tmp_path):
+    """``handdyn validate`` of eight takes on two worker processes, once the first is done: the
+    process and its workers."""
     import psutil
 
     data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(8)))
@@ -152,14 +150,28 @@ def test_ctrl_c_cancels_queued_work_and_exits_130_at_once(tmp_path):
                                text=True, cwd=ROOT)
     first = process.stdout.readline()
     assert first.startswith("[1/8]"), first + process.stderr.read()
-    children = psutil.Process(process.pid).children(recursive=True)
+    return process, psutil.Process(process.pid).children(recursive=True)
+
+
+def _still_running(children) -> list:
+    import psutil
+
+    return [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+
+
+@pytest.mark.slow
+def test_ctrl_c_cancels_queued_work_and_exits_130_at_once(tmp_path):
+    import signal
+    import time
+
+    process, children = _validate_on_two_workers(tmp_path)
     process.send_signal(signal.SIGINT)
     start = time.time()
     out, err = process.communicate(timeout=30)
     assert time.time() - start < 2.0 and process.returncode == 130
     assert "interrupted: " in out and "--resume goes on" in out and "Traceback" not in err
     time.sleep(0.5)
-    assert not [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+    assert not _still_running(children)
 
 
 BAD_CONFIGS = {
@@ -264,18 +276,11 @@ def test_two_concurrent_runs_into_one_folder_one_exits_2(tmp_path):
 def test_workers_die_with_a_killed_validate(tmp_path):
     import time
 
-    import psutil
-
-    data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(8)))
-    process = subprocess.Popen([sys.executable, "-m", "handdyn", "validate", str(data), "--out",
-                                str(tmp_path / "out"), "--jobs", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, cwd=ROOT)
-    assert process.stdout.readline().startswith("[1/8]")
-    children = psutil.Process(process.pid).children(recursive=True)
+    process, children = _validate_on_two_workers(tmp_path)
     assert children
     process.kill()
     process.wait(timeout=10)
     deadline = time.time() + 5
-    while any(c.is_running() and c.status() != psutil.STATUS_ZOMBIE for c in children) and time.time() < deadline:
+    while _still_running(children) and time.time() < deadline:
         time.sleep(0.1)
-    assert not [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+    assert not _still_running(children)

@@ -14,7 +14,8 @@ $(BIN)/python:
 
 # The compiled RK4 loop (native/) is built against the Pinocchio just installed, without build
 # isolation, so that both read the same model format; handdyn falls back to Python without it.
-NATIVE_BUILD := scikit-build-core>=0.10 nanobind>=2.0 cmeel-eigen cmake>=3.18 ninja
+# Quoted: an unquoted '>=' is a shell redirection (it would drop the bound and write a file '=2.0').
+NATIVE_BUILD := 'scikit-build-core>=0.10' 'nanobind>=2.0' cmeel-eigen 'cmake>=3.18' ninja
 
 $(STAMP): $(BIN)/python pyproject.toml native/pyproject.toml native/CMakeLists.txt native/src/rk4.cpp
 	$(BIN)/python -m pip install --quiet -e '.[test]'

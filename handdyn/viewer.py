@@ -1,7 +1,9 @@
 """See the hand: meshcat scenes and animations, live in a browser or as one offline HTML file.
 
-The hand is drawn from the URDF's visual geometry by Pinocchio's ``MeshcatVisualizer``, one
-colour per digit (or the URDF's bone and soft-tissue colours). A trajectory becomes a meshcat
+The hand is drawn from the URDF's visual geometry (Pinocchio's geometry model, its shapes and
+meshes turned into meshcat objects here: Pinocchio's own ``MeshcatVisualizer`` comes with an import
+of every visualiser it knows, trimesh included, a quarter of a second per process), one colour per
+digit (or the URDF's bone and soft-tissue colours). A trajectory becomes a meshcat
 animation (play, pause and scrub with the meshcat controls); a second trajectory can be overlaid
 as a translucent hand (expected vs simulated).
 
@@ -24,6 +26,7 @@ import uuid
 from pathlib import Path
 
 import meshcat
+import meshcat.geometry as mg
 import meshcat.transformations as tf
 import msgpack
 import numpy as np
@@ -31,7 +34,6 @@ import pinocchio as pin
 import umsgpack
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 from meshcat.servers.tree import SceneTree, find_node, walk
-from pinocchio.visualize import MeshcatVisualizer
 from scipy.spatial.transform import Rotation
 
 from handdyn.errors import InputError
@@ -168,6 +170,85 @@ document.body.dataset.sceneReady = "true";
 """
 
 
+class _RotatedCylinder(mg.Cylinder):
+    """A cylinder along z, as URDF and coal have it (three.js's lie along y)."""
+
+    def intrinsic_transform(self):
+        return tf.rotation_matrix(np.pi / 2, [1.0, 0.0, 0.0])
+
+
+def _meshcat_geometry(geometry: pin.GeometryObject):
+    """The meshcat geometry of one visual element, or None for a kind meshcat cannot draw."""
+    shape = geometry.geometry
+    kind = type(shape).__name__
+    if kind in ("Cylinder", "Capsule"):  # a capsule drawn as its cylinder
+        return _RotatedCylinder(2.0 * shape.halfLength, shape.radius)
+    if kind == "Sphere":
+        return mg.Sphere(shape.radius)
+    if kind == "Box":
+        return mg.Box([float(x) for x in 2.0 * shape.halfSide])
+    mesh = geometry.meshPath
+    suffix = Path(mesh).suffix.lower() if mesh else ""
+    readers = {".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry, ".dae": mg.DaeMeshGeometry}
+    if suffix not in readers or not Path(mesh).is_file():
+        return None
+    drawn = readers[suffix].from_file(mesh)
+    scale = np.diag([*(float(s) for s in geometry.meshScale), 1.0])
+    drawn.intrinsic_transform = lambda: scale  # the URDF's <mesh scale>, inside the node's placement
+    return drawn
+
+
+def _material(rgba) -> mg.MeshPhongMaterial:
+    red, green, blue, alpha = (float(c) for c in rgba)
+    material = mg.MeshPhongMaterial(color=int(red * 255) * 65536 + int(green * 255) * 256 + int(blue * 255))
+    if alpha < 1.0:
+        material.transparent, material.opacity = True, alpha
+    return material
+
+
+class DrawnHand:
+    """One hand in a meshcat scene: a node per visual element under ``<name>/visuals`` (and the
+    joint frames' axes under ``<name>/frames``), placed by forward kinematics."""
+
+    def __init__(self, vis: meshcat.Visualizer, model: pin.Model, visual: pin.GeometryModel, name: str,
+                 frame_ids=()):
+        self.model, self.data = model, model.createData()
+        self.visual, self.visual_data = visual, pin.GeometryData(visual)
+        self.vis, self.name = vis, name
+        self.frame_ids = list(frame_ids)
+        self.moving = []  # (node path, geometry index) of the elements on moving joints
+        for k, geometry in enumerate(visual.geometryObjects):
+            drawn = _meshcat_geometry(geometry)
+            if drawn is None:
+                raise InputError(f"visual element '{geometry.name}': meshcat cannot draw a {type(geometry.geometry).__name__}")
+            path = f"{name}/visuals/{geometry.name}"
+            vis[path].set_object(drawn, _material(geometry.meshColor))
+            if geometry.parentJoint != 0:
+                self.moving.append((path, k))
+            else:  # the fixed base: placed once
+                pin.updateGeometryPlacements(model, self.data, visual, self.visual_data, pin.neutral(model))
+                vis[path].set_transform(self.visual_data.oMg[k].homogeneous)
+        for fid in self.frame_ids:
+            vis[self.frame_path(fid)].set_object(mg.triad(0.01))
+
+    def frame_path(self, frame_id: int) -> str:
+        return f"{self.name}/frames/{self.model.frames[frame_id].name}"
+
+    def placements(self, q: np.ndarray) -> list[tuple[str, pin.SE3]]:
+        """Node path and placement of every moving node in the posture q."""
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateGeometryPlacements(self.model, self.data, self.visual, self.visual_data)
+        placed = [(path, self.visual_data.oMg[k]) for path, k in self.moving]
+        if self.frame_ids:
+            pin.updateFramePlacements(self.model, self.data)
+            placed += [(self.frame_path(fid), self.data.oMf[fid]) for fid in self.frame_ids]
+        return placed
+
+    def display(self, q: np.ndarray) -> None:
+        for path, placement in self.placements(q):
+            self.vis[path].set_transform(placement.homogeneous)
+
+
 def _digit_of(hand: Hand, joint_id: int) -> str | None:
     if joint_id == 0:
         return None
@@ -230,7 +311,7 @@ class HandViewer:
             self.vis = meshcat.Visualizer(window=self.recorder)
         self.colours = colours
         self.frames = frames
-        self.hands: dict[str, MeshcatVisualizer] = {}
+        self.hands: dict[str, DrawnHand] = {}
         self._setup_scene()
         self.add_hand("hand")
 
@@ -249,19 +330,15 @@ class HandViewer:
         # The camera node is turned to three.js's y-up convention: (x, y, z) -> (x, z, -y).
         self.vis["/Cameras/default/rotated/<object>"].set_property("position", [dx, dz, -dy])
 
-    def add_hand(self, name: str, opacity: float = 1.0) -> MeshcatVisualizer:
+    def add_hand(self, name: str, opacity: float = 1.0) -> DrawnHand:
         """Add a hand to the scene (e.g. a translucent one for an overlay)."""
         visual = coloured_visual_model(self.hand, self.colours, opacity)
-        viz = MeshcatVisualizer(self.hand.model, None, visual)
-        viz.initViewer(viewer=self.vis)
-        viz.loadViewerModel(rootNodeName=name)
+        frame_ids = [self.hand.model.getFrameId(n) for n in self.hand.joint_names] if self.frames else []
+        drawn = DrawnHand(self.vis, self.hand.model, visual, name, frame_ids)
         self.vis[name].set_transform(tf.translation_matrix(-np.asarray(SCENE_CENTRE)))
-        if self.frames:
-            joint_frames = [self.hand.model.getFrameId(n) for n in self.hand.joint_names]
-            viz.displayFrames(True, frame_ids=joint_frames, axis_length=0.01, axis_width=2)
-        self.hands[name] = viz
-        viz.display(np.zeros(self.hand.nq))
-        return viz
+        self.hands[name] = drawn
+        drawn.display(np.zeros(self.hand.nq))
+        return drawn
 
     def show_posture(self, q: np.ndarray, name: str = "hand") -> None:
         """Put a hand in the posture q [rad]."""
@@ -269,25 +346,14 @@ class HandViewer:
 
     # --- animation -----------------------------------------------------------------------------
 
-    def _node_poses(self, viz: MeshcatVisualizer, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    @staticmethod
+    def _node_poses(drawn: DrawnHand, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Positions (F, 3) and rotations (F, 3, 3) of every moving viewer node over F postures."""
-        names, geometry_ids = [], []
-        for k, geometry in enumerate(viz.visual_model.geometryObjects):
-            if geometry.parentJoint != 0:  # the fixed base does not move
-                names.append(viz.getViewerNodeName(geometry, pin.GeometryType.VISUAL))
-                geometry_ids.append(k)
-        frame_ids = list(viz.frame_ids) if self.frames else []
-        names += [f"{viz.viewerFramesGroupName}/{viz.model.frames[fid].name}" for fid in frame_ids]
+        names = [path for path, _ in drawn.placements(q[0])]
         positions = np.empty((len(names), q.shape[0], 3))
         rotations = np.empty((len(names), q.shape[0], 3, 3))
         for f, qf in enumerate(q):
-            pin.forwardKinematics(viz.model, viz.data, qf)
-            pin.updateGeometryPlacements(viz.model, viz.data, viz.visual_model, viz.visual_data)
-            placements = [viz.visual_data.oMg[k] for k in geometry_ids]
-            if frame_ids:
-                pin.updateFramePlacements(viz.model, viz.data)
-                placements += [viz.data.oMf[fid] for fid in frame_ids]
-            for n, placement in enumerate(placements):
+            for n, (_, placement) in enumerate(drawn.placements(qf)):
                 positions[n, f] = placement.translation
                 rotations[n, f] = placement.rotation
         return {name: (positions[n], rotations[n]) for n, name in enumerate(names)}
@@ -296,8 +362,6 @@ class HandViewer:
         """Spheres for the measured (red) and model (green) markers and a thin cylinder between
         them (the residual), animated; ``markers``: name -> (measured, model), (N, 3) [m] in the
         palm frame at ``time`` (NaN where unseen: the sphere shrinks away)."""
-        import meshcat.geometry as g
-
         root = self.vis["markers"]
         root.set_transform(tf.translation_matrix(-np.asarray(SCENE_CENTRE)))
         clips = {}
@@ -313,7 +377,7 @@ class HandViewer:
             f, _ = resample(model)
             for kind, xyz, colour in (("measured", m, 0xD62728), ("model", f, 0x2CA02C)):
                 node = root[kind][name]
-                node.set_object(g.Sphere(MARKER_RADIUS), g.MeshLambertMaterial(color=colour))
+                node.set_object(mg.Sphere(MARKER_RADIUS), mg.MeshLambertMaterial(color=colour))
                 scale = np.where(seen_m[:, None] | (kind == "model"), 1.0, 1e-3) * np.ones((1, 3))
                 clips[node.path] = AnimationClip(tracks={
                     "position": AnimationTrack("position", "vector3", frames, xyz.tolist()),
@@ -325,7 +389,7 @@ class HandViewer:
 
             turns = [Rotation.from_matrix(_minimal_rotation(up, d)).as_quat() for d in direction]
             node = root["residual"][name]
-            node.set_object(g.Cylinder(1.0, 0.3 * MARKER_RADIUS), g.MeshLambertMaterial(color=0x444444))
+            node.set_object(mg.Cylinder(1.0, 0.3 * MARKER_RADIUS), mg.MeshLambertMaterial(color=0x444444))
             clips[node.path] = AnimationClip(tracks={
                 "position": AnimationTrack("position", "vector3", frames, (0.5 * (m + f)).tolist()),
                 "quaternion": AnimationTrack("quaternion", "quaternion", frames, np.asarray(turns).tolist()),
@@ -354,8 +418,8 @@ class HandViewer:
         animation = Animation(default_framerate=fps)
         for name, matrix in tracks.items():
             resampled = np.column_stack([np.interp(frame_times, time, matrix[:, j]) for j in range(matrix.shape[1])])
-            viz = self.hands[name]
-            for path, (positions, rotations) in self._node_poses(viz, resampled).items():
+            drawn = self.hands[name]
+            for path, (positions, rotations) in self._node_poses(drawn, resampled).items():
                 quaternions = Rotation.from_matrix(rotations).as_quat()  # x, y, z, w: three.js order
                 animation.clips[self.vis[path].path] = AnimationClip(
                     tracks={
@@ -364,7 +428,7 @@ class HandViewer:
                     },
                     fps=fps,
                 )
-            viz.display(resampled[0])
+            drawn.display(resampled[0])
         if markers:
             animation.clips.update(self._marker_clips(markers, time, frame_times, frames, fps))
         self.vis.set_animation(animation, play=True, repetitions=1000 if loop else 1)

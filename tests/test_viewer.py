@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ARTIFACTS, screenshot
+from conftest import ARTIFACTS, example_robot_data_urdf, screenshot
 from PIL import Image
 
 from handdyn.viewer import DIGIT_COLOURS, HandViewer
@@ -81,6 +81,23 @@ def test_the_pinch_posture_and_an_overlay_are_drawn(hand, tmp_path):
     assert set(tree["overlay"]["visuals"]) == set(tree["hand"]["visuals"])  # a second, whole hand
     assert tree["hand"]["visuals"]["index_distal_0"].animation is None  # one animation, at the root
     assert len(overlay.html()) > len(HandViewer(hand).html())
+
+
+def test_a_hand_of_meshes_is_drawn_from_its_stl_files(tmp_path):
+    """Another URDF's visual meshes (example-robot-data's Allegro hand, STL): every element is a
+    mesh node in the scene, and the page shows the dark links and white fingertips (looked at)."""
+    import handdyn
+
+    allegro = handdyn.load_hand(example_robot_data_urdf("allegro_hand_description/urdf/allegro_right_hand.urdf"))
+    viewer = HandViewer(allegro, colours="urdf")
+    viewer.show_posture(np.full(allegro.nq, 0.4))
+    visuals = viewer.recorder.tree["meshcat"]["hand"]["visuals"]
+    assert len(visuals) == len(allegro.visual_model.geometryObjects) == 21
+    png = screenshot(viewer.save_html(tmp_path / "allegro.html").as_uri(), ARTIFACTS / "allegro.png", tmp_path)
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=float)
+    background = rgb[5, 5]
+    drawn = np.linalg.norm(rgb - background, axis=2) > 40
+    assert drawn.sum() > 5000, drawn.sum()
 
 
 def test_handdyn_view_serves_a_page_the_browser_loads_and_stops_cleanly(tmp_path):

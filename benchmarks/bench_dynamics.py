@@ -207,7 +207,12 @@ def batch_table(hand, trials: int, repeats: int, with_mujoco: bool) -> list[dict
     ends = np.stack([handdyn.simulate(hand, t, torques[b], starts[b], v0, integrator="adaptive", rtol=1e-12,
                                       atol=1e-14).q.values[-1] for b in range(trials)])
     worst = float(max(np.abs(r.q.values[-1] - ends[b]).max() for b, r in enumerate(results)))
-    rows = [{"engine": f"handdyn simulate_many, {trials} trials ({results[0].engine} loop)",
+    array = np.stack(torques)  # (B, N, nv): the layout simulate_many keeps, taken without a copy
+    rows = [{"engine": f"handdyn simulate_many, {trials} trials ({results[0].engine} loop), one (B, N, nv) array",
+             "setting": f"tolerance 1e-4: {results[0].steps} steps",
+             "seconds": best_seconds(lambda: handdyn.simulate_many(hand, t, array, starts, v0), repeats),
+             "worst_end_error_rad": worst},
+            {"engine": f"handdyn simulate_many, {trials} trials ({results[0].engine} loop), a list of B arrays",
              "setting": f"tolerance 1e-4: {results[0].steps} steps",
              "seconds": best_seconds(lambda: handdyn.simulate_many(hand, t, torques, starts, v0), repeats),
              "worst_end_error_rad": worst}]
@@ -218,6 +223,9 @@ def batch_table(hand, trials: int, repeats: int, with_mujoco: bool) -> list[dict
         state, control = mj.prepare(steps)
         rows.append({"engine": f"MuJoCo mujoco.rollout, {trials} trials, 2 threads", "setting": f"{steps} steps",
                      "seconds": best_seconds(lambda: mj.run(state, control), repeats), "worst_end_error_rad": err})
+        rows.append({"engine": f"MuJoCo mujoco.rollout, {trials} trials, 2 threads, controls computed in the clock "
+                               "(Akima at the step midpoints, initial states)", "setting": f"{steps} steps",
+                     "seconds": best_seconds(lambda: mj.run(*mj.prepare(steps)), repeats), "worst_end_error_rad": err})
     return rows
 
 
@@ -376,7 +384,7 @@ def main() -> int:
     if 2 in sections:
         batch = batch_table(hand, args.batch, max(3, args.repeats // 2), with_mujoco)
         print(f"2. Batches of {args.batch} trials")
-        _print_rows(batch, [("engine", -52, str), ("setting", -26, str), ("seconds", 10, ms),
+        _print_rows(batch, [("engine", -100, str), ("setting", -26, str), ("seconds", 10, ms),
                             ("worst_end_error_rad", 9, lambda x: f"{x:.1e}")])
     if 3 in sections:
         inverse = inverse_table(hand, args.repeats, with_mujoco)

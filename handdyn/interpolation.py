@@ -43,9 +43,7 @@ def _largest_weight(x: np.ndarray, y: np.ndarray, batched: bool):
     a point as flat where its weights are below AKIMA_BREAK times this."""
     native = native_module()
     if native is not None and hasattr(native, "akima_largest") and x.size >= 3:
-        series = y.reshape(y.shape[0], y.shape[1], -1) if batched else y.reshape(y.shape[0], 1, -1)
-        largest = native.akima_largest(np.ascontiguousarray(x, dtype=float),
-                                       np.ascontiguousarray(series, dtype=float), os.cpu_count() or 1)
+        largest = native.akima_largest(np.ascontiguousarray(x, dtype=float), _series(y, batched), os.cpu_count() or 1)
         return largest.reshape((1, -1) + (1,) * (y.ndim - 2)) if batched else largest[0]
     m = np.diff(y, axis=0)
     m /= np.diff(x).reshape((-1,) + (1,) * (y.ndim - 1))
@@ -53,6 +51,12 @@ def _largest_weight(x: np.ndarray, y: np.ndarray, batched: bool):
     m = np.concatenate([(2.0 * e1 - m[0])[None], e1[None], m, f1[None], (2.0 * f1 - m[-1])[None]])
     dm = np.abs(np.diff(m, axis=0))
     return _series_max(dm[2:] + dm[:-2], batched)
+
+
+def _series(y: np.ndarray, batched: bool) -> np.ndarray:
+    """y as (N, B, C) for the compiled functions: a view where the layout allows (any strides)."""
+    y = np.asarray(y, dtype=float)
+    return y.reshape(y.shape[0], y.shape[1], -1) if batched else y.reshape(y.shape[0], 1, -1)
 
 
 def _series_max(values: np.ndarray, batched: bool):
@@ -92,8 +96,24 @@ class Interpolant:
         self._akima = method == "akima" and x.size >= 3
         self._largest = _largest_weight(x, y, batched) if self._akima else None
 
+    def _compiled(self, xq: np.ndarray, akima: bool):
+        """The compiled interpolation (bit for bit the NumPy one below), or None without it."""
+        native = native_module()
+        if native is None or not hasattr(native, "interpolate") or xq.ndim != 1 or self.y.ndim > (3 if self.batched else 2):
+            return None
+        series = _series(self.y, self.batched)
+        scale = self._largest if akima and self._largest is not None else np.zeros(series.shape[1])
+        largest = np.ravel(np.asarray(scale, dtype=float))
+        values = native.interpolate(np.ascontiguousarray(self.x, dtype=float), series,
+                                    np.ascontiguousarray(xq, dtype=float), largest, akima, os.cpu_count() or 1)
+        return values.reshape((xq.size,) + self.y.shape[1:])
+
     def linear_at(self, xq: np.ndarray) -> np.ndarray:
         """The samples linearly interpolated at xq, whatever the method."""
+        xq = np.asarray(xq, dtype=float)
+        compiled = self._compiled(xq, akima=False)
+        if compiled is not None:
+            return compiled
         k, h, d = _locate(self.x, xq)
         s = (d / h).reshape((-1,) + (1,) * (self.y.ndim - 1))
         return (1.0 - s) * self.y[k] + s * self.y[k + 1]
@@ -101,6 +121,10 @@ class Interpolant:
     def at(self, xq: np.ndarray) -> np.ndarray:
         if not self._akima:
             return self.linear_at(xq)
+        xq = np.asarray(xq, dtype=float)
+        compiled = self._compiled(xq, akima=True)
+        if compiled is not None:
+            return compiled
         k, h, d = _locate(self.x, xq)
         shape = (-1,) + (1,) * (self.y.ndim - 1)
         h, s = h.reshape(shape), (d / h).reshape(shape)

@@ -14,7 +14,16 @@ from handdyn.passive import load_passive
 from handdyn.pipelines.verification import expected_kinematics, load_config
 
 
-def test_akima_equals_scipy_including_flat_and_degenerate_series():
+@pytest.fixture(params=["python", "native"])
+def engine(request, monkeypatch):
+    """Each interpolation test on NumPy's code and on the compiled one (skipped where not built)."""
+    if request.param == "native" and not dynamics.native_available():
+        pytest.skip("handdyn-native is not installed")
+    monkeypatch.setenv("HANDDYN_NATIVE", "1" if request.param == "native" else "0")
+    return request.param
+
+
+def test_akima_equals_scipy_including_flat_and_degenerate_series(engine):
     rng = np.random.default_rng(1)
     x = np.cumsum(rng.uniform(0.5, 1.5, 60))
     y = rng.normal(size=(60, 4))
@@ -30,7 +39,7 @@ def test_akima_equals_scipy_including_flat_and_degenerate_series():
     assert np.abs(linear[:, 2] - np.interp(xq, x, y[:, 2])).max() < 1e-13
 
 
-def test_akima_cutoff_relative_to_the_whole_series_as_in_scipy():
+def test_akima_cutoff_relative_to_the_whole_series_as_in_scipy(engine):
     """Where Akima's weights are tiny against the series' largest (noise of 1e-12 beside a spike
     of 1e3), SciPy takes the point as flat: the same points here, whether the spike is near an
     end (the extrapolated secants) or inside."""
@@ -47,16 +56,40 @@ def test_akima_cutoff_relative_to_the_whole_series_as_in_scipy():
         assert np.abs(ours[:, 1] - expected[:, 1]).max() <= 1e-6 * np.abs(expected[:, 1]).max()
 
 
-def test_batched_akima_takes_each_series_as_scipy_would_alone():
+def test_batched_akima_takes_each_series_as_scipy_would_alone(engine):
     rng = np.random.default_rng(2)
     x = np.linspace(0.0, 1.0, 40)
     trials = [rng.normal(size=(40, 3)) * scale for scale in (1.0, 1e-10, 1e6)]  # cutoffs differ
     trials[1][5:12] = 0.0
     xq = np.linspace(0.0, 1.0, 333)
-    batched = Interpolant(x, np.stack(trials, axis=1), "akima", batched=True).at(xq)
+    # Trial-major, as simulate_many keeps them, seen time-major through a view (strided).
+    batched = Interpolant(x, np.moveaxis(np.stack(trials), 0, 1), "akima", batched=True).at(xq)
     for b, trial in enumerate(trials):
         expected = Akima1DInterpolator(x, trial, axis=0)(xq)
         assert np.abs(batched[:, b] - expected).max() <= 1e-13 * np.abs(expected).max()
+
+
+@pytest.mark.skipif(not dynamics.native_available(), reason="handdyn-native is not installed")
+def test_compiled_interpolation_is_numpys_bit_for_bit(monkeypatch):
+    from handdyn.native import native_module
+
+    assert hasattr(native_module(), "interpolate"), "handdyn-native is older than this handdyn: make install"
+    rng = np.random.default_rng(7)
+    x = np.cumsum(rng.uniform(0.5, 1.5, 50))
+    y = rng.normal(size=(4, 50, 3)) * np.array([1.0, 1e-12, 1e3, 1.0])[:, None, None]
+    y[3, 10:20] = 2.0  # flat points
+    y[1, 25, 0] += 1e3  # the cutoff's scale from one spike
+    xq = np.concatenate([[x[0] - 1.0], np.sort(rng.uniform(x[0], x[-1], 500)), x, [x[-1] + 1.0]])
+    cases = [(np.moveaxis(y, 0, 1), True), (y[0], False), (y[0, :, 1], False)]
+    for values, batched in cases:
+        results = []
+        for flag in ("0", "1"):
+            monkeypatch.setenv("HANDDYN_NATIVE", flag)
+            interpolant = Interpolant(x, values, "akima", batched=batched)
+            results.append((interpolant.at(xq), interpolant.linear_at(xq)))
+        (akima_np, linear_np), (akima_c, linear_c) = results
+        assert akima_c.shape == akima_np.shape and np.array_equal(akima_c, akima_np)
+        assert np.array_equal(linear_c, linear_np)
 
 
 def test_quintic_dense_output_equals_scipys_hermite():
@@ -161,3 +194,23 @@ def test_simulate_many_equals_trial_by_trial(hand, both_engines):
     one = handdyn.simulate_many(hand, t, [trials[1]], starts[1], v0)[0]
     single = handdyn.simulate(hand, t, trials[1], starts[1], v0)
     assert one.steps == single.steps and np.abs(one.q.values - single.q.values).max() < 1e-12
+
+
+@pytest.mark.skipif(not dynamics.native_available(), reason="handdyn-native is not installed")
+def test_compiled_spline_derivatives_equal_scipys(monkeypatch):
+    """The quintic not-a-knot spline's band solved without pivoting (compiled) against SciPy's
+    make_interp_spline with LAPACK's pivoting solver: uniform, uneven and the shortest grids."""
+    from scipy.interpolate import make_interp_spline
+
+    from handdyn.native import native_module
+
+    assert hasattr(native_module(), "spline_derivatives"), "handdyn-native is older than this handdyn: make install"
+    rng = np.random.default_rng(11)
+    grids = [np.linspace(0.0, 10.37, 4300), np.cumsum(rng.uniform(0.2, 1.8, 300)) * 0.01,
+             np.linspace(0.0, 1.0, 6), np.linspace(0.0, 1.0, 7)]
+    for t in grids:
+        q = np.sin(np.outer(t, np.arange(1, 16)) * 0.7) + 0.01 * rng.normal(size=(t.size, 15))
+        spline = make_interp_spline(t, q, k=5, axis=0)
+        v, a = joint_derivatives(t, q, "spline")
+        assert np.abs(v - spline(t, nu=1)).max() <= 1e-12 * np.abs(spline(t, nu=1)).max()
+        assert np.abs(a - spline(t, nu=2)).max() <= 1e-12 * np.abs(spline(t, nu=2)).max()

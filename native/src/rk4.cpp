@@ -9,7 +9,9 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/string.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <initializer_list>
@@ -31,6 +33,8 @@ using Output3 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb
 using Input1 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1>>;
 using Input2 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1>>;
 using Input3 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
+// Any strides: a (B, N, nv) stack of trials read as (N, B, nv) without a transposed copy.
+using Strided3 = nb::ndarray<const double, nb::device::cpu, nb::shape<-1, -1, -1>>;
 
 namespace {
 
@@ -119,7 +123,7 @@ nb::tuple dense_output(Input1 knots, Input3 q, Input3 v, Input3 a, Input1 times,
 // Without fused multiply-adds, so that it equals the NumPy computation bit for bit.
 #pragma GCC push_options
 #pragma GCC optimize("fp-contract=off")
-Output1 akima_largest(Input1 x, Input3 y, int threads) {
+Output1 akima_largest(Input1 x, Strided3 y, int threads) {
   const size_t n = x.shape(0), batch = y.shape(1), nv = y.shape(2);
   if (n < 3 || y.shape(0) != n) throw std::invalid_argument("handdyn_native.akima_largest: expected y (N >= 3, B, nv)");
   double* out = new double[batch];
@@ -127,14 +131,15 @@ Output1 akima_largest(Input1 x, Input3 y, int threads) {
     nb::gil_scoped_release release;
     const double* xs = x.data();
     const double* ys = y.data();
-    const size_t width = batch * nv;
+    const int64_t s0 = y.stride(0), s1 = y.stride(1), s2 = y.stride(2);
     auto work = [&](size_t begin, size_t end) {
       std::vector<double> m(n + 3);
       for (size_t b = begin; b < end; ++b) {
         double largest = 0.0;
         for (size_t j = 0; j < nv; ++j) {
-          const size_t column = b * nv + j;
-          for (size_t i = 0; i + 1 < n; ++i) m[i + 2] = (ys[(i + 1) * width + column] - ys[i * width + column]) / (xs[i + 1] - xs[i]);
+          const double* column = ys + static_cast<int64_t>(b) * s1 + static_cast<int64_t>(j) * s2;
+          for (size_t i = 0; i + 1 < n; ++i)
+            m[i + 2] = (column[static_cast<int64_t>(i + 1) * s0] - column[static_cast<int64_t>(i) * s0]) / (xs[i + 1] - xs[i]);
           m[1] = 2.0 * m[2] - m[3];
           m[0] = 2.0 * m[1] - m[2];
           m[n + 1] = 2.0 * m[n] - m[n - 1];
@@ -155,7 +160,203 @@ Output1 akima_largest(Input1 x, Input3 y, int threads) {
   }
   return owned<Output1>(out, {batch});
 }
+
+// Samples y (N, B, nv) at the sorted times x (N) interpolated at the times xq (M) -> (M, B, nv):
+// ``akima`` as handdyn.interpolation.Interpolant.at (SciPy's Akima1DInterpolator, its flat-point
+// cutoff at 1e-9 times ``largest``, one per series B), else linearly as Interpolant.linear_at.
+// The same operations in the same order as the NumPy code, without fused multiply-adds: the two
+// agree bit for bit.
+Output3 interpolate(Input1 x, Strided3 y, Input1 xq, Input1 largest, bool akima, int threads) {
+  const size_t n = x.shape(0), batch = y.shape(1), nv = y.shape(2), count = xq.shape(0);
+  if (n < 2 || y.shape(0) != n || (akima && (n < 3 || largest.shape(0) != batch)))
+    throw std::invalid_argument("handdyn_native.interpolate: expected y (N, B, nv), N >= 3 for akima, largest (B)");
+  double* out = new double[count * batch * nv];
+  {
+    nb::gil_scoped_release release;
+    const double* xs = x.data();
+    const double* ys = y.data();
+    const double* at = xq.data();
+    const double* scale = largest.data();
+    const int64_t s0 = y.stride(0), s1 = y.stride(1), s2 = y.stride(2);
+    auto work = [&](size_t begin, size_t end) {
+      for (size_t i = begin; i < end; ++i) {
+        // searchsorted(x, xq, side="right") - 1, clipped to the intervals
+        const size_t right = static_cast<size_t>(std::upper_bound(xs, xs + n, at[i]) - xs);
+        const size_t k = std::min(right == 0 ? size_t{0} : right - 1, n - 2);
+        const double h = xs[k + 1] - xs[k], d = at[i] - xs[k], s = d / h;
+        const double sq = s * s, cube = sq * s;
+        const double c0 = 2 * cube - 3 * sq + 1, c1 = (cube - 2 * sq + s) * h, c2 = 3 * sq - 2 * cube, c3 = (cube - sq) * h;
+        for (size_t b = 0; b < batch; ++b) {
+          for (size_t j = 0; j < nv; ++j) {
+            const double* column = ys + static_cast<int64_t>(b) * s1 + static_cast<int64_t>(j) * s2;
+            auto value = [&](size_t index) { return column[static_cast<int64_t>(index) * s0]; };
+            double* o = out + (i * batch + b) * nv + j;
+            if (!akima) {
+              *o = (1.0 - s) * value(k) + s * value(k + 1);
+              continue;
+            }
+            // Akima's secants m_jj in SciPy's numbering (m_2 .. m_N the N - 1 secants), linearly
+            // extrapolated at both ends exactly as handdyn.interpolation._akima_secants.
+            auto secant = [&](size_t jj) {
+              auto inner = [&](size_t q) { return (value(q - 1) - value(q - 2)) / (xs[q - 1] - xs[q - 2]); };
+              if (jj >= 2 && jj <= n) return inner(jj);
+              if (jj <= 1) {
+                const double first = inner(2), second = inner(3), ef = 2 * first - second;
+                return jj == 1 ? ef : 2 * ef - first;
+              }
+              const double last = inner(n), before = inner(n - 1), el = 2 * last - before;
+              return jj == n + 1 ? el : 2 * el - last;
+            };
+            double m[5];
+            for (size_t r = 0; r < 5; ++r) m[r] = secant(k + r);
+            double slopes[2];
+            for (size_t r = 0; r < 2; ++r) {
+              const double m0 = m[r], m1 = m[r + 1], m2 = m[r + 2], m3 = m[r + 3];
+              const double f2 = std::abs(m1 - m0), f12 = std::abs(m3 - m2) + f2;
+              slopes[r] = f12 <= 1e-9 * scale[b] ? 0.5 * (m0 + m3) : m1 + (f2 / f12) * (m2 - m1);
+            }
+            *o = c0 * value(k) + c1 * slopes[0] + c2 * value(k + 1) + c3 * slopes[1];
+          }
+        }
+      }
+    };
+    split_over_threads(count, std::min<size_t>(std::max(1, threads), std::max<size_t>(1, count * batch * nv / 4096)), work);
+  }
+  return owned<Output3>(out, {count, batch, nv});
+}
 #pragma GCC pop_options
+
+// Velocities and accelerations at the samples of the quintic not-a-knot spline through them, as
+// SciPy's make_interp_spline(x, y, k=5) and its derivatives give (handdyn.dynamics.joint_derivatives,
+// the reference): the knots x[0] x 6, x[3:-3], x[-1] x 6; the collocation matrix is banded and
+// totally positive, so Gaussian elimination without pivoting is stable (de Boor) and costs a
+// fraction of LAPACK's pivoting band solver. x (N >= 6), y (N, C) -> v, a (N, C).
+namespace spline {
+constexpr int kDegree = 5;
+
+// The k + 1 non-zero B-splines of degree k on span l at u, and their first and second
+// derivatives (The NURBS Book, A2.3): out[d][r] for B_(l-k+r).
+void basis(const std::vector<double>& t, size_t l, double u, double out[3][kDegree + 1]) {
+  constexpr int k = kDegree;
+  // inverse[j][r] = 1 / ndu[j][r] (r < j: knot spans): a division each, not one per use.
+  double ndu[k + 1][k + 1], inverse[k + 1][k + 1], left[k + 1], right[k + 1], a[2][k + 1];
+  ndu[0][0] = 1.0;
+  for (int j = 1; j <= k; ++j) {
+    left[j] = u - t[l + 1 - j];
+    right[j] = t[l + j] - u;
+    double saved = 0.0;
+    for (int r = 0; r < j; ++r) {
+      ndu[j][r] = right[r + 1] + left[j - r];
+      inverse[j][r] = 1.0 / ndu[j][r];
+      const double temp = ndu[r][j - 1] * inverse[j][r];
+      ndu[r][j] = saved + right[r + 1] * temp;
+      saved = left[j - r] * temp;
+    }
+    ndu[j][j] = saved;
+  }
+  for (int j = 0; j <= k; ++j) out[0][j] = ndu[j][k];
+  for (int r = 0; r <= k; ++r) {
+    int s1 = 0, s2 = 1;
+    a[0][0] = 1.0;
+    for (int d = 1; d <= 2; ++d) {
+      double value = 0.0;
+      const int rk = r - d, pk = k - d;
+      if (r >= d) {
+        a[s2][0] = a[s1][0] * inverse[pk + 1][rk];
+        value = a[s2][0] * ndu[rk][pk];
+      }
+      const int j1 = rk >= -1 ? 1 : -rk, j2 = (r - 1 <= pk) ? d - 1 : k - r;
+      for (int j = j1; j <= j2; ++j) {
+        a[s2][j] = (a[s1][j] - a[s1][j - 1]) * inverse[pk + 1][rk + j];
+        value += a[s2][j] * ndu[rk + j][pk];
+      }
+      if (r <= pk) {
+        a[s2][d] = -a[s1][d - 1] * inverse[pk + 1][r];
+        value += a[s2][d] * ndu[r][pk];
+      }
+      out[d][r] = value;
+      std::swap(s1, s2);
+    }
+  }
+  double factor = k;
+  for (int d = 1; d <= 2; ++d) {
+    for (int j = 0; j <= k; ++j) out[d][j] *= factor;
+    factor *= k - d;
+  }
+}
+}  // namespace spline
+
+nb::tuple spline_derivatives(Input1 x, Input2 y) {
+  constexpr int k = spline::kDegree;
+  const size_t n = x.shape(0), columns = y.shape(1);
+  if (n < k + 1 || y.shape(0) != n) throw std::invalid_argument("handdyn_native.spline_derivatives: expected y (N >= 6, C)");
+  double* v = new double[n * columns];
+  double* acc = new double[n * columns];
+  {
+    nb::gil_scoped_release release;
+    const double* xs = x.data();
+    std::vector<double> t(n + k + 1);
+    for (int r = 0; r <= k; ++r) {
+      t[r] = xs[0];
+      t[n + r] = xs[n - 1];
+    }
+    for (size_t j = k + 1; j < n; ++j) t[j] = xs[j - (k + 1) / 2];  // x[3:-3] after six copies of x[0]
+    // Row i of the collocation matrix: B_(l-k) .. B_l at x_i, with l its span.
+    std::vector<size_t> span(n);
+    std::vector<double> rows(n * (k + 1)), d1(n * (k + 1)), d2(n * (k + 1));
+    size_t l = k;
+    for (size_t i = 0; i < n; ++i) {
+      while (l + 1 < n && xs[i] >= t[l + 1]) ++l;  // the last point stays on the last span
+      span[i] = l;
+      double b[3][k + 1];
+      spline::basis(t, l, xs[i], b);
+      for (int r = 0; r <= k; ++r) {
+        rows[i * (k + 1) + r] = b[0][r];
+        d1[i * (k + 1) + r] = b[1][r];
+        d2[i * (k + 1) + r] = b[2][r];
+      }
+    }
+    // The band: A(i, c) for c in [i - k, i + k] at band[i][c - i + k].
+    const size_t width = 2 * k + 1;
+    std::vector<double> band(n * width, 0.0);
+    for (size_t i = 0; i < n; ++i)
+      for (int r = 0; r <= k; ++r) {
+        const size_t c = span[i] - k + r;
+        band[i * width + (c + k - i)] = rows[i * (k + 1) + r];
+      }
+    std::vector<double> c(y.data(), y.data() + n * columns);  // right-hand sides, then coefficients
+    for (size_t j = 0; j < n; ++j) {  // forward elimination, no pivoting
+      const double reciprocal = 1.0 / band[j * width + k];
+      for (size_t i = j + 1; i < std::min(n, j + k + 1); ++i) {
+        const double factor = band[i * width + (j + k - i)] * reciprocal;
+        if (factor == 0.0) continue;
+        for (size_t col = j; col < std::min(n, j + k + 1); ++col) band[i * width + (col + k - i)] -= factor * band[j * width + (col + k - j)];
+        for (size_t q = 0; q < columns; ++q) c[i * columns + q] -= factor * c[j * columns + q];
+      }
+    }
+    for (size_t j = n; j-- > 0;) {  // back substitution
+      for (size_t col = j + 1; col < std::min(n, j + k + 1); ++col) {
+        const double entry = band[j * width + (col + k - j)];
+        for (size_t q = 0; q < columns; ++q) c[j * columns + q] -= entry * c[col * columns + q];
+      }
+      const double reciprocal = 1.0 / band[j * width + k];
+      for (size_t q = 0; q < columns; ++q) c[j * columns + q] *= reciprocal;
+    }
+    for (size_t i = 0; i < n; ++i) {
+      for (size_t q = 0; q < columns; ++q) {
+        double first = 0.0, second = 0.0;
+        for (int r = 0; r <= k; ++r) {
+          const double coefficient = c[(span[i] - k + r) * columns + q];
+          first += d1[i * (k + 1) + r] * coefficient;
+          second += d2[i * (k + 1) + r] * coefficient;
+        }
+        v[i * columns + q] = first;
+        acc[i * columns + q] = second;
+      }
+    }
+  }
+  return nb::make_tuple(owned<Output2>(v, {n, columns}), owned<Output2>(acc, {n, columns}));
+}
 
 class Engine {
  public:
@@ -300,6 +501,10 @@ NB_MODULE(handdyn_native, m) {
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   m.def("akima_largest", &akima_largest, nb::arg("x"), nb::arg("y"), nb::arg("threads") = 1,
         "The largest Akima weight sum of each series of y (N, B, nv): (B,).");
+  m.def("interpolate", &interpolate, nb::arg("x"), nb::arg("y"), nb::arg("xq"), nb::arg("largest"), nb::arg("akima"),
+        nb::arg("threads") = 1, "Samples y (N, B, nv) interpolated at xq (Akima or linear): (M, B, nv).");
+  m.def("spline_derivatives", &spline_derivatives, nb::arg("x"), nb::arg("y"),
+        "First and second derivatives at the samples of the quintic not-a-knot spline through y (N, C): v, a.");
   m.def("dense_output", &dense_output, nb::arg("knots"), nb::arg("q"), nb::arg("v"), nb::arg("a"), nb::arg("times"),
         nb::arg("threads") = 1, "The quintic Hermite dense output of an RK4 run: q and v at the times, each (N, B, nv).");
   nb::class_<Engine>(m, "Engine")

@@ -68,6 +68,14 @@ def _check_angles(hand, names, values: np.ndarray, where: str) -> None:
                              "rad: the angles look like degrees (expected rad)", path=where)
 
 
+def _read_kinematics(hand, path, min_samples: int):
+    """A joint-angle CSV in the model's coordinates (a marker angle named apart is refused, saying why)."""
+    from handdyn.marker_angles import MARKER_TMC_COLUMN, MARKER_TMC_HINT
+    from handdyn.timeseries import read_csv
+
+    return read_csv(path, "rad", hand.joint_names, min_samples, hints={MARKER_TMC_COLUMN: MARKER_TMC_HINT})
+
+
 def _check_torques(hand, series, where: str) -> None:
     if not hand.digits:
         return
@@ -135,7 +143,6 @@ def _pinch_force(option: str | None, time: np.ndarray):
 def cmd_torques(args) -> int:
     from handdyn.dynamics import inverse_dynamics, passive_torques
     from handdyn.files import check_writable
-    from handdyn.timeseries import read_csv
 
     out = check_writable(args.out, args.force)
     check_not_input(out, [args.kinematics])
@@ -149,7 +156,7 @@ def cmd_torques(args) -> int:
                              "torques go", path=str(default_passive))
         passive_out = check_writable(args.passive_out or default_passive, args.force)
         check_not_input(passive_out, [args.kinematics, out])
-    kinematics = read_csv(args.kinematics, "rad", hand.joint_names, min_samples_for(args.derivatives))
+    kinematics = _read_kinematics(hand, args.kinematics, min_samples_for(args.derivatives))
     _check_angles(hand, kinematics.names, kinematics.values, args.kinematics)
     torques = inverse_dynamics(
         hand, kinematics.time, kinematics, gravity=args.gravity, derivatives=args.derivatives, passive=passive,
@@ -227,9 +234,8 @@ def _initial_from(hand, path: str, start: float):
     """The angles and velocities at ``start`` of a kinematics file (velocities as ``torques``
     differentiates them): the state a torque file computed from it starts in."""
     from handdyn.dynamics import joint_derivatives
-    from handdyn.timeseries import read_csv
 
-    kinematics = read_csv(path, "rad", hand.joint_names, min_samples_for("spline"))
+    kinematics = _read_kinematics(hand, path, min_samples_for("spline"))
     _check_angles(hand, kinematics.names, kinematics.values, path)
     if abs(kinematics.time[0] - start) > 1e-9 * max(1.0, abs(start)):
         raise InputError(f"starts at t = {kinematics.time[0]:g} s, the torques at t = {start:g} s: give the kinematics "
@@ -374,7 +380,9 @@ def cmd_angles(args) -> int:
     if measurement.findings and not args.accept_implausible:
         raise InputError("implausible: " + "; ".join(measurement.findings) + " (--accept-implausible to write anyway)",
                          path=args.recording)
-    angles = measurement.raw if args.raw else measurement.angles
+    from handdyn.marker_angles import for_file
+
+    angles = for_file(measurement.raw if args.raw else measurement.angles)
     angles.write_csv(out)
     print(f"wrote {out}: {len(angles)} frames of a {measurement.side} hand ({measurement.side_evidence}), "
           f"{'raw' if args.raw else measurement.smoothing} joint angles {', '.join(angles.names)} [rad]")
@@ -509,7 +517,6 @@ def _wait_for_interrupt() -> None:
 
 def cmd_view(args) -> int:
     from handdyn.files import check_writable
-    from handdyn.timeseries import read_csv
     from handdyn.viewer import HandViewer
 
     out = check_writable(args.html, args.force) if args.html else None
@@ -520,7 +527,7 @@ def cmd_view(args) -> int:
         raise InputError("give a TRAJECTORY.csv or --posture, not both")
     trajectory = overlay = None
     if args.trajectory is not None:
-        trajectory = read_csv(args.trajectory, "rad", hand.joint_names, 2)
+        trajectory = _read_kinematics(hand, args.trajectory, 2)
         _check_angles(hand, trajectory.names, trajectory.values, args.trajectory)
     elif args.posture is None:
         from handdyn.pipelines.verification import expected_kinematics, load_config
@@ -529,7 +536,7 @@ def cmd_view(args) -> int:
     if args.overlay is not None:
         if trajectory is None:
             raise InputError("--overlay needs a trajectory to overlay")
-        overlay = read_csv(args.overlay, "rad", hand.joint_names, 2)
+        overlay = _read_kinematics(hand, args.overlay, 2)
         _check_angles(hand, overlay.names, overlay.values, args.overlay)
         if not np.allclose(overlay.time, trajectory.time):
             overlay = _resample(overlay, trajectory.time)
@@ -625,8 +632,9 @@ def _version_line() -> str:
 
 EXAMPLES = {
     "verify": ["handdyn verify --out out/verification", "handdyn --model motionview verify --out out/table2"],
-    "torques": ["handdyn torques angles.csv --out torques.csv", "handdyn torques angles.csv --out tau.csv --pinch-force 10"],
-    "simulate": ["handdyn simulate torques.csv --initial-from angles.csv --out simulated.csv",
+    "torques": ["handdyn torques out/validation/subject1/expected.csv --out torques.csv",
+                "handdyn torques ik_angles.csv --out tau.csv --pinch-force 10"],
+    "simulate": ["handdyn simulate torques.csv --initial-from ik_angles.csv --out simulated.csv",
                  "handdyn simulate torques.csv --out simulated.csv --q0 lateral_pinch --tolerance 1e-6",
                  "handdyn simulate torques.csv --out simulated.csv --q0 -0.1,0,0,0,0,0,0,0,0,0,0,0,0,0,0"],
     "validate": ["handdyn validate data/ --out out/validation", "handdyn validate lab/ --protocol skeleton --side left"],
@@ -634,7 +642,7 @@ EXAMPLES = {
     "inspect": ["handdyn inspect take.csv", "handdyn inspect take.c3d --json"],
     "scale": ["handdyn scale take.csv --out subject.urdf --body-mass 72"],
     "pinch": ["handdyn pinch --out out/pinch --max-force 20"],
-    "ik": ["handdyn ik take.csv --out angles.csv --html fit.html"],
+    "ik": ["handdyn ik take.csv --out ik_angles.csv --html fit.html"],
     "export-mjcf": ["handdyn export-mjcf --out hand.xml"],
     "view": ["handdyn view simulated.csv --overlay expected.csv --html animation.html",
              "handdyn view --posture lateral_pinch"],

@@ -84,6 +84,7 @@ def read_csv(
     unit: str,
     allowed_names: Iterable[str] | None = None,
     min_samples: int = 2,
+    hints: dict[str, str] | None = None,
 ) -> TimeSeries:
     """Read a time-series CSV, checking everything a later step relies on.
 
@@ -92,6 +93,7 @@ def read_csv(
         unit: The unit the file's channels are in (the format does not store it).
         allowed_names: Accepted channel names (e.g. the model's joints); any name when None.
         min_samples: Fewest rows accepted.
+        hints: For a column name that is not allowed, what to say instead of "unknown column".
 
     Raises:
         InputError: naming the file, the column or line, and what was expected.
@@ -120,6 +122,8 @@ def read_csv(
     allowed = None if allowed_names is None else tuple(allowed_names)
     seen = set()
     for name in names:
+        if allowed is not None and name not in allowed and hints and name in hints:
+            raise InputError(f"column '{name}' {hints[name]}", path=where)
         if allowed is not None and name not in allowed:
             raise InputError(
                 f"unknown column '{name}': expected joint names ({', '.join(allowed)})", path=where

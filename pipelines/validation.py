@@ -24,7 +24,7 @@ from handdyn.errors import HanddynError, InputError
 from handdyn.files import atomic_output, atomic_write_text, spreadsheet_safe
 from handdyn.hand import Hand
 from handdyn.ik import ik_from_recording
-from handdyn.marker_angles import MEASURED_JOINTS
+from handdyn.marker_angles import MARKER_TMC_COLUMN, MEASURED_JOINTS, for_file
 from handdyn.markerset import DEFAULT_MAX_GAP
 from handdyn.measure import Measurement, Smoothing, measure
 from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
@@ -257,7 +257,8 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
     run, angles = result.run, result.angles
     if run is None or angles is None or result.measurement is None:
         raise ValueError(f"{result.name}: only a finished recording has outputs to write")
-    angles.write_csv(folder / "angles.csv")
+    # The plane method's angles are marker angles; the IK's (plane_angles beside them) the model's coordinates.
+    (angles if result.plane_angles is not None else for_file(angles)).write_csv(folder / "angles.csv")
     write_measurement_files(result.measurement, folder)
     write_dynamics_files(run, folder)
     for digit in ("index", "thumb"):
@@ -268,7 +269,7 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
     animation_html(hand, run.expected.time, run.expected, folder / "animation.html", overlay=run.simulation.q,
                    title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
     if result.plane_angles is not None:
-        result.plane_angles.write_csv(folder / "plane_angles.csv")
+        for_file(result.plane_angles).write_csv(folder / "plane_angles.csv")
         save_joints_figure(folder / "methods.png", result.plane_angles, angles, MEASURED_JOINTS,
                            f"{result.name}: plane projection (blue) vs inverse kinematics (red)")
     if result.scaled_run is not None and result.subject_urdf is not None:
@@ -289,7 +290,7 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
 def write_measurement_files(measurement: Measurement, folder: Path) -> None:
     """raw_angles.csv, fills.csv (every gap filled) and checks.csv (per joint: raw range, sign
     conditioning, what the smoothing removed)."""
-    measurement.raw.write_csv(folder / "raw_angles.csv")
+    for_file(measurement.raw).write_csv(folder / "raw_angles.csv")
     with atomic_output(folder / "fills.csv") as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(("marker", "start_frame", "frames", "method"))
@@ -300,6 +301,6 @@ def write_measurement_files(measurement: Measurement, folder: Path) -> None:
         writer.writerow(("joint", "raw_min_rad", "raw_max_rad", "sign_ill_conditioned_fraction", "smoothing_rms_rad"))
         for k, joint in enumerate(measurement.raw.names):
             values = measurement.raw.values[:, k]
-            writer.writerow([joint, f"{values.min():.6g}", f"{values.max():.6g}",
+            writer.writerow([MARKER_TMC_COLUMN if joint == "thumb_tmc" else joint, f"{values.min():.6g}", f"{values.max():.6g}",
                              f"{measurement.sign_conditioning.get(joint, 0.0):.4f}",
                              f"{measurement.smoothing_rms_rad[joint]:.6g}"])

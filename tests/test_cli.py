@@ -173,4 +173,4 @@ def test_model_options_after_the_command_negative_values_and_examples(tmp_path):
     assert done.returncode == 0, done.stderr
     assert np.loadtxt(tmp_path / "sim.csv", delimiter=",", skiprows=1)[0, 1] == pytest.approx(-0.1)
     helped = run("simulate", "--help")
-    assert "examples:" in helped.stdout and "--initial-from angles.csv" in helped.stdout
+    assert "examples:" in helped.stdout and "--initial-from ik_angles.csv" in helped.stdout

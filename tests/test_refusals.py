@@ -24,6 +24,9 @@ def files(tmp_path_factory):
     degrees.write_csv(folder / "degrees.csv")
     # A pinch-like torque of 0.3 N m written in N mm.
     handdyn.TimeSeries(t, np.full((t.size, 15), 300.0), hand.joint_names, "N mm").write_csv(folder / "newton_mm.csv")
+    # The marker angles as handdyn angles and validate write them: the TMC named apart.
+    marker = ["thumb_tmc_marker", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"]
+    handdyn.TimeSeries(t, np.outer(s, [-1.3, 0.2, 0.1, 0.6, 0.7, 0.5]), marker, "rad").write_csv(folder / "marker.csv")
     (folder / "existing.csv").write_text("keep me\n")
     (folder / "a_folder").mkdir()
     (folder / "bad.urdf").write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
@@ -50,6 +53,8 @@ CASES = {
                                        "index_mcp=68.8"], "--q0: index_mcp reaches 68.8 rad"),
     "a body mass in grams": (["scale", DATA + "/subject1.csv", "--out", "{f}/o.urdf", "--body-mass", "70000"],
                              "argument --body-mass: expected in [20, 200] kg"),
+    "a marker TMC angle taken for the model's": (["torques", "{f}/marker.csv", "--out", "{f}/o.csv"],
+                                                "column 'thumb_tmc_marker' is the TMC angle as the markers give it"),
     "torques in N mm": (["simulate", "{f}/newton_mm.csv", "--out", "{f}/o.csv"], "look like N mm (expected N m)"),
     "a missing input before an existing output": (["simulate", "{f}/missing.csv", "--out", "{f}/existing.csv"],
                                                   "missing.csv: no such file"),

@@ -37,7 +37,7 @@ def test_validate_the_sample_data(tmp_path):
         for name in ("angles.csv", "expected.csv", "torques.csv", "simulated.csv", "metrics.csv", "index.png", "thumb.png"):
             assert (folder / name).stat().st_size > 0, (folder, name)
         header = (folder / "angles.csv").read_text().splitlines()[0]
-        assert header == "time," + ",".join(MEASURED)
+        assert header == "time,thumb_tmc_marker," + ",".join(MEASURED[1:])  # a marker angle, named apart
         with open(folder / "metrics.csv") as handle:
             assert len(list(csv.DictReader(handle))) == 15
     with open(out / "summary.csv") as handle:

@@ -80,7 +80,7 @@ def _worker_hand(urdf: str | None) -> Hand:
 
 
 OUTPUT_FILES = ("angles.csv", "raw_angles.csv", "fills.csv", "checks.csv", "expected.csv", "torques.csv",
-                "simulated.csv", "metrics.csv", "index.png", "thumb.png", "animation.html")
+                "simulated.csv", "metrics.csv", "index.png", "thumb.png", "torques.png", "animation.html")
 
 
 def _sha256(path: Path) -> str:

@@ -180,6 +180,7 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
     for r in ok:
         sections.append((f"{r.name}", [
             image(f"{r.name}/index.png", f"{r.name} index"), image(f"{r.name}/thumb.png", f"{r.name} thumb"),
+            image(f"{r.name}/torques.png", f"{r.name} torques"),
             link(f"{r.name}/animation.html", "3D animation: expected (opaque) and simulated (translucent) hands"),
         ] + ([image(f"{r.name}/methods.png", f"{r.name} methods")] if r.method_difference_deg else [])))
     sections.append(("About these results", [paragraph(

@@ -63,7 +63,7 @@ def check_complete(folder):
         if path.is_dir() or path.name.endswith(".part"):
             continue
         if path.name in ("angles.csv", "expected.csv", "torques.csv", "simulated.csv"):
-            series = read_csv(path, "rad", JOINTS, 6)
+            series = read_csv(path, "rad", (*JOINTS, "thumb_tmc_marker"), 6)
             assert len(series) == 600, path
         elif path.suffix == ".csv":
             rows = path.read_text().splitlines()

@@ -45,6 +45,7 @@ import pinocchio as pin
 import handdyn
 from handdyn.dynamics import joint_derivatives, native_available, rnea_batch
 from handdyn.interpolation import interpolate_at
+from handdyn.pipelines.config import with_changes
 from handdyn.pipelines.verification import expected_kinematics, load_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -138,9 +139,7 @@ def fewest(run, error_of, target: float, start: int = 20, limit: int = 20000) ->
 
 
 def torque_case(hand, reading: str):
-    config = load_config()["kinematics"]
-    config["reading"] = reading
-    expected = expected_kinematics(hand, config)
+    expected = expected_kinematics(hand, with_changes(load_config(), kinematics__reading=reading).kinematics)
     t, q = expected.time, expected.values
     return t, handdyn.inverse_dynamics(hand, t, q), q[0], joint_derivatives(t, q)[0][0]
 
@@ -251,7 +250,7 @@ def wall_table(repeats: int) -> dict:
 
 
 def inverse_table(hand, repeats: int, with_mujoco: bool) -> list[dict]:
-    expected = expected_kinematics(hand, {**load_config()["kinematics"], "reading": "logistic"})
+    expected = expected_kinematics(hand, with_changes(load_config(), kinematics__reading="logistic").kinematics)
     t, q = expected.time, expected.values
     model = hand.model_with_gravity(False)
     v, a = joint_derivatives(t, q)

@@ -351,18 +351,13 @@ def cmd_validate(args) -> int:
     return EXIT_BAD_INPUT if run.failed else 0
 
 
-def _measurement_config(args) -> dict:
+def _measurement_config(args):
     """The validation config with the command line's measurement options applied."""
+    from handdyn.pipelines.config import with_changes
     from handdyn.pipelines.validation import load_config
 
-    config = load_config(args.config)
-    processing = config["processing"]
-    for key in ("protocol", "side", "smoothing_hz"):
-        if getattr(args, key) is not None:
-            processing[key] = getattr(args, key)
-    if args.max_gap is not None:
-        processing["max_gap_frames"] = args.max_gap
-    return config
+    return with_changes(load_config(args.config), processing__protocol=args.protocol, processing__side=args.side,
+                        processing__smoothing_hz=args.smoothing_hz, processing__max_gap_frames=args.max_gap)
 
 
 def cmd_angles(args) -> int:
@@ -374,7 +369,7 @@ def cmd_angles(args) -> int:
     out = check_writable(args.out, args.force)
     check_not_input(out, [args.recording])
     config = _measurement_config(args)
-    protocol = load_protocol(config["processing"]["protocol"])
+    protocol = load_protocol(config.processing.protocol)
     mapping = resolve_mapping(args.markers, Path(args.recording).parent, tuple(protocol.markers))
     measurement = measure_file(args.recording, config, mapping)
     if measurement.findings and not args.accept_implausible:
@@ -434,7 +429,7 @@ def cmd_ik(args) -> int:
                        check_writable(out.with_suffix(".markers.toml"), args.force)]
     hand = _load_hand(args)
     mapping = resolve_mapping(args.markers, Path(args.recording).parent)
-    p = None if args.no_smoothing else float(load_config(args.config)["processing"]["smoothing_p"])
+    p = None if args.no_smoothing else load_config(args.config).processing.smoothing_p
     result = ik_from_recording(
         hand, args.recording, mapping, args.marker_set, p,
         calibration=False if args.no_calibration else (args.calibration or True),
@@ -532,7 +527,7 @@ def cmd_view(args) -> int:
     elif args.posture is None:
         from handdyn.pipelines.verification import expected_kinematics, load_config
 
-        trajectory = expected_kinematics(hand, load_config()["kinematics"])
+        trajectory = expected_kinematics(hand, load_config().kinematics)
     if args.overlay is not None:
         if trajectory is None:
             raise InputError("--overlay needs a trajectory to overlay")

@@ -35,15 +35,16 @@ class Limits:
     hand_size: tuple[float, float]
 
     @classmethod
-    def from_config(cls, table: dict, leon_range) -> Limits:
+    def from_config(cls, table, leon_range) -> Limits:
+        """From the [plausibility] section (handdyn.pipelines.config.Plausibility) and Leon's TMC range."""
         return cls(
-            ranges_rad={joint: (np.radians(lo), np.radians(hi)) for joint, (lo, hi) in table["ranges_deg"].items()},
+            ranges_rad={joint: (np.radians(lo), np.radians(hi)) for joint, (lo, hi) in table.ranges_deg.items()},
             tmc_excursion_rad=float(leon_range[1] - leon_range[0]),
-            outside_fraction=float(table["outside_fraction"]),
-            segment_spread=float(table["segment_spread"]),
-            max_angular_speed=float(table["max_angular_speed_rad_s"]),
-            ill_conditioned_fraction=float(table["ill_conditioned_fraction"]),
-            hand_size=(float(table["hand_size_ratio"][0]), float(table["hand_size_ratio"][1])),
+            outside_fraction=float(table.outside_fraction),
+            segment_spread=float(table.segment_spread),
+            max_angular_speed=float(table.max_angular_speed_rad_s),
+            ill_conditioned_fraction=float(table.ill_conditioned_fraction),
+            hand_size=(float(table.hand_size_ratio[0]), float(table.hand_size_ratio[1])),
         )
 
 

@@ -18,6 +18,7 @@ from handdyn.hand import Hand
 from handdyn.marker_angles import MEASURED_JOINTS
 from handdyn.markerset import resolve_mapping
 from handdyn.metrics import JointMetrics
+from handdyn.pipelines.config import ValidationConfig, as_dict, with_changes
 from handdyn.pipelines.validation import RecordingResult, load_config, validate_recording, write_recording_outputs
 from handdyn.pipelines.validation_report import write_folder_report, write_summary, write_timings
 from handdyn.protocols import load_protocol
@@ -96,7 +97,7 @@ def _sealed(record: dict) -> str:
     return json.dumps(dict(record, seal=_seal(record)), indent=1, sort_keys=True)
 
 
-def _fingerprint(path: Path, config: dict, mapping: dict | None, urdf: str | None = None) -> dict:
+def _fingerprint(path: Path, config: ValidationConfig, mapping: dict | None, urdf: str | None = None) -> dict:
     """What a recording's results depend on: the input's bytes, the parameters, the model's URDF,
     the version."""
     from importlib.metadata import PackageNotFoundError, version
@@ -107,7 +108,7 @@ def _fingerprint(path: Path, config: dict, mapping: dict | None, urdf: str | Non
         handdyn_version = "unknown"
     return {
         "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-        "config_sha256": hashlib.sha256(json.dumps([config, mapping], sort_keys=True).encode()).hexdigest(),
+        "config_sha256": hashlib.sha256(json.dumps([as_dict(config), mapping], sort_keys=True).encode()).hexdigest(),
         "model_sha256": _sha256(Path(urdf)) if urdf else "",
         "handdyn": handdyn_version,
     }
@@ -160,7 +161,7 @@ def process_recording(task: tuple) -> RecordingResult:
     result.name = name
     (folder / MANIFEST).unlink(missing_ok=True)  # from here on the folder is not a finished result
     if result.ok:
-        write_recording_outputs(hand, result, Path(out), config.get("output", {}).get("export", "none"))
+        write_recording_outputs(hand, result, Path(out), config.output.export)
         atomic_write_text(folder / MANIFEST, _sealed({
             "fingerprint": fingerprint, "files": {n: _sha256(folder / n) for n in OUTPUT_FILES},
             "seconds": result.seconds, "tmc_pinch_rad": result.tmc_pinch_rad,
@@ -330,22 +331,11 @@ def _validate_locked(hand, data_dir, recordings, out, *, overwrite, markers, con
     stale = remove_stale_folders(out, set(names.values()))
     if stale:
         progress(f"removed the results of recordings no longer in {data_dir}: {', '.join(stale)}")
-    config = load_config(config_path)
-    if max_gap is not None:
-        config["processing"]["max_gap_frames"] = max_gap
-    if start is not None:
-        config["dynamics"]["start"] = start
-    if method is not None:
-        config["processing"]["method"] = method
-    if scaled is not None:
-        config["processing"]["scaled"] = scaled
-    if export is not None:
-        config.setdefault("output", {})["export"] = export
-    for key, value in (("protocol", protocol), ("side", side), ("smoothing_hz", smoothing_hz),
-                       ("accept_implausible", accept_implausible)):
-        if value is not None:
-            config["processing"][key] = value
-    mapping = resolve_mapping(markers, data_dir, tuple(load_protocol(config["processing"]["protocol"]).markers))
+    config = with_changes(load_config(config_path), processing__max_gap_frames=max_gap, dynamics__start=start,
+                          processing__method=method, processing__scaled=scaled, output__export=export,
+                          processing__protocol=protocol, processing__side=side, processing__smoothing_hz=smoothing_hz,
+                          processing__accept_implausible=accept_implausible)
+    mapping = resolve_mapping(markers, data_dir, tuple(load_protocol(config.processing.protocol).markers))
     # Absolute paths: a worker of a cluster runs in a directory of its own.
     urdf, target = str(Path(hand.urdf_path).resolve()), str(out.resolve())
     tasks = [(urdf, str(path.resolve()), config, mapping, target, resume, names[path]) for path in recordings]

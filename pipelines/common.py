@@ -14,6 +14,7 @@ from handdyn.dynamics import SimulationResult, inverse_dynamics, simulate
 from handdyn.errors import InputError
 from handdyn.hand import Hand
 from handdyn.metrics import JointMetrics, compare, write_metrics_csv
+from handdyn.pipelines.config import Dynamics
 from handdyn.timeseries import TimeSeries
 
 
@@ -131,20 +132,19 @@ class DynamicsRun:
     seconds: dict[str, float]
 
 
-def run_dynamics(hand: Hand, expected: TimeSeries, dynamics: dict, v0: np.ndarray | None = None) -> DynamicsRun:
+def run_dynamics(hand: Hand, expected: TimeSeries, dynamics: Dynamics, v0: np.ndarray | None = None) -> DynamicsRun:
     """RNEA torques of ``expected``, ABA simulation from its first sample (at ``v0``, default rest),
     and the paper's metrics. ``dynamics``: the [dynamics] table of a pipeline TOML."""
     seconds = {}
     start = clock.perf_counter()
     torques = inverse_dynamics(
-        hand, expected.time, expected, gravity=dynamics["gravity"], derivatives=dynamics["derivatives"]
+        hand, expected.time, expected, gravity=dynamics.gravity, derivatives=dynamics.derivatives
     )
     seconds["inverse dynamics (RNEA)"] = clock.perf_counter() - start
     start = clock.perf_counter()
     simulation = simulate(
-        hand, torques.time, torques, expected.values[0], v0, gravity=dynamics["gravity"],
-        integrator=dynamics["integrator"], interpolation=dynamics["interpolation"],
-        substeps=dynamics["substeps"],
+        hand, torques.time, torques, expected.values[0], v0, gravity=dynamics.gravity,
+        integrator=dynamics.integrator, interpolation=dynamics.interpolation, substeps=dynamics.substeps,
     )
     seconds["forward simulation (ABA)"] = clock.perf_counter() - start
     lower, upper = hand.limits

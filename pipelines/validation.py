@@ -27,7 +27,8 @@ from handdyn.ik import ik_from_recording
 from handdyn.marker_angles import MARKER_TMC_COLUMN, MEASURED_JOINTS, for_file
 from handdyn.markerset import DEFAULT_MAX_GAP
 from handdyn.measure import Measurement, Smoothing, measure
-from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
+from handdyn.pipelines.common import DynamicsRun, run_dynamics, write_dynamics_files
+from handdyn.pipelines.config import ValidationConfig, ValidationDynamics, load_validation_config
 from handdyn.plausibility import Limits
 from handdyn.plots import save_joints_figure, save_torques_figure
 from handdyn.protocols import load_protocol
@@ -42,8 +43,9 @@ CONFIG_NAME = "validation.toml"
 FOLLOWING_FINGERS = ("middle", "ring", "small")
 
 
-def load_config(path: str | Path | None = None) -> dict:
-    return load_toml(CONFIG_NAME, path)
+def load_config(path: str | Path | None = None) -> ValidationConfig:
+    """validation.toml (or a user's file over it), checked and frozen."""
+    return load_validation_config(path)
 
 
 def model_segment_lengths() -> dict[str, float]:
@@ -53,28 +55,27 @@ def model_segment_lengths() -> dict[str, float]:
     return {name: segment.length for name, segment in load_parameters().segments.items()}
 
 
-def measurement_options(config: dict) -> dict:
+def measurement_options(config: ValidationConfig) -> dict:
     """measure()'s keyword arguments from a validation config."""
-    processing = config["processing"]
-    cutoff = float(processing["smoothing_hz"])
+    processing = config.processing
+    cutoff = processing.smoothing_hz
     if not (np.isfinite(cutoff) and cutoff >= 0):
         raise InputError(f"smoothing_hz {cutoff:g}: expected a cut-off frequency > 0 [Hz] (0: the paper's spline)",
                          field="processing.smoothing_hz")
     return {
-        "side": processing["side"],
-        "max_gap": int(processing["max_gap_frames"]),
-        "smoothing": Smoothing(float(processing["smoothing_p"]), bool(processing["normalize_abscissa"]),
-                               cutoff if cutoff > 0 else None),
-        "limits": Limits.from_config(config["plausibility"], config["literature"]["leon_range"]),
+        "side": processing.side,
+        "max_gap": processing.max_gap_frames,
+        "smoothing": Smoothing(processing.smoothing_p, processing.normalize_abscissa, cutoff if cutoff > 0 else None),
+        "limits": Limits.from_config(config.plausibility, config.literature.leon_range),
         "model_lengths": model_segment_lengths(),
     }
 
 
-def measure_file(path, config: dict, mapping: dict[str, str] | None = None) -> Measurement:
+def measure_file(path, config: ValidationConfig, mapping: dict[str, str] | None = None) -> Measurement:
     """Steps 1-5 for one recording (a file, or a Recording already read): read -> markers by
     protocol -> gaps -> side -> raw angles -> plausibility -> smoothing (handdyn.measure). Times
     are the recording's own."""
-    protocol = load_protocol(config["processing"]["protocol"])
+    protocol = load_protocol(config.processing.protocol)
     return measure(as_recording(path), protocol, mapping, **measurement_options(config))
 
 
@@ -110,14 +111,14 @@ START_MODES = ("expected", "rest")
 METHODS = ("plane", "ik")
 
 
-def initial_velocity(expected: TimeSeries, dynamics: dict) -> np.ndarray | None:
+def initial_velocity(expected: TimeSeries, dynamics: ValidationDynamics) -> np.ndarray | None:
     """The simulation's initial velocities: the expected motion's, or None (rest)."""
-    mode = dynamics.get("start", "expected")
+    mode = dynamics.start
     if mode not in START_MODES:
         raise InputError(f"unknown start '{mode}': expected one of {', '.join(START_MODES)}", field="start")
     if mode == "rest":
         return None
-    return joint_derivatives(expected.time, expected.values, dynamics["derivatives"])[0][0]
+    return joint_derivatives(expected.time, expected.values, dynamics.derivatives)[0][0]
 
 
 def raw_expected(hand: Hand, angles: TimeSeries) -> TimeSeries:
@@ -200,12 +201,12 @@ class RecordingResult:
         return self.error if self.error is not None else "; ".join(self.findings)
 
 
-def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | None) -> RecordingResult:
+def validate_recording(hand: Hand, path: Path, config: ValidationConfig, mapping: dict | None) -> RecordingResult:
     """Run the whole validation of one recording in memory (nothing written)."""
-    processing = config["processing"]
+    processing, dynamics = config.processing, config.dynamics
     result = RecordingResult(path.stem, path)
     start = clock.perf_counter()
-    method = processing.get("method", "plane")
+    method = processing.method
     if method not in METHODS:
         result.error = f"unknown method '{method}': expected one of {', '.join(METHODS)}"
         return result
@@ -219,7 +220,7 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
         if "thumb_tmc" in measurement.raw.names:
             result.tmc_measured_rad = float(np.median(measurement.raw.column("thumb_tmc")[-10:]))
         result.angles = measurement.angles
-        result.accepted = bool(processing["accept_implausible"])
+        result.accepted = processing.accept_implausible
         if result.findings and not result.accepted:
             result.seconds = clock.perf_counter() - start
             return result
@@ -227,8 +228,8 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
             # Raw markers -> IK angles -> the paper's smoothing spline, as the plane method does.
             ik = ik_from_recording(hand, recording, mapping, None, smoothing_p=None)
             time = ik.angles.time
-            smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), float(processing["smoothing_p"]),
-                                     normalize=bool(processing["normalize_abscissa"]))(time)
+            smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), processing.smoothing_p,
+                                     normalize=processing.normalize_abscissa)(time)
             result.plane_angles = result.angles
             result.angles = TimeSeries(time, smooth, MEASURED_JOINTS, "rad")
             result.ik_rms_error_m = float(np.median(ik.rms_error))
@@ -236,14 +237,14 @@ def validate_recording(hand: Hand, path: Path, config: dict, mapping: dict | Non
                 joint: float(np.degrees(np.sqrt(np.mean((result.angles.column(joint) - result.plane_angles.column(joint)) ** 2))))
                 for joint in MEASURED_JOINTS
             }
-        expected = expected_from_angles(hand, result.angles, processing["from_posture"], processing["to_posture"])
-        result.run = run_dynamics(hand, expected, config["dynamics"], v0=initial_velocity(expected, config["dynamics"]))
+        expected = expected_from_angles(hand, result.angles, processing.from_posture, processing.to_posture)
+        result.run = run_dynamics(hand, expected, dynamics, v0=initial_velocity(expected, dynamics))
         result.metrics = result.run.metrics
-        if processing.get("scaled", False):
+        if processing.scaled:
             result.subject_urdf, result.scale_ratios = subject_urdf(recording, mapping)
             subject = _hand_from_text(result.subject_urdf)
             raw = raw_expected(subject, result.angles)
-            result.scaled_run = run_dynamics(subject, raw, config["dynamics"], v0=initial_velocity(raw, config["dynamics"]))
+            result.scaled_run = run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics))
             result.scaled_metrics = result.scaled_run.metrics
         result.tmc_pinch_rad = float(result.run.simulation.q.column("thumb_tmc")[-1])
     except HanddynError as error:

@@ -10,6 +10,7 @@ import numpy as np
 
 from handdyn.files import atomic_output, spreadsheet_safe
 from handdyn.marker_angles import MEASURED_JOINTS
+from handdyn.pipelines.config import ValidationConfig
 from handdyn.pipelines.validation import RecordingResult
 from handdyn.report import image, link, paragraph, table, write_report
 
@@ -19,16 +20,17 @@ SUMMARY_COLUMNS = (
 )
 
 
-def literature_ranges(config: dict) -> tuple[tuple[float, float], tuple[float, float]]:
-    mean, sd = config["literature"]["barroso_mean_sd"]
-    return (mean - sd, mean + sd), tuple(config["literature"]["leon_range"])
+def literature_ranges(config: ValidationConfig) -> tuple[tuple[float, float], tuple[float, float]]:
+    mean, sd = config.literature.barroso_mean_sd
+    low, high = config.literature.leon_range
+    return (mean - sd, mean + sd), (low, high)
 
 
 def _within(value: float, bounds) -> bool:
     return bool(bounds[0] <= value <= bounds[1])
 
 
-def write_summary(results: list[RecordingResult], config: dict, path: Path) -> None:
+def write_summary(results: list[RecordingResult], config: ValidationConfig, path: Path) -> None:
     barroso, leon = literature_ranges(config)
     with atomic_output(path) as handle:
         writer = csv.writer(handle, lineterminator="\n")
@@ -70,11 +72,11 @@ def _described_as_synthetic(data_dir: Path) -> bool:
         return False
 
 
-def write_folder_report(results: list[RecordingResult], config: dict, path: Path,
+def write_folder_report(results: list[RecordingResult], config: ValidationConfig, path: Path,
                         data_dir: Path | None = None) -> None:
     ok = [r for r in results if r.ok]
     barroso, leon = literature_ranges(config)
-    paper3, paper4 = config["paper"]["table3"], config["paper"]["table4"]
+    paper3, paper4 = config.paper.table3, config.paper.table4
     measured = [m for r in ok for m in r.metrics if m.joint in r.measured_joints]
 
     def per_joint(r, cell):
@@ -89,11 +91,11 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
             table(
                 ["", "paper", "handdyn"],
                 [
-                    ["r, lowest", f"{paper3['r_min']:.4f}", f"{min(rs):.4f}"],
-                    ["r, highest", f"{paper3['r_max']:.4f}", f"{max(rs):.4f}"],
-                    ["end-point difference, lowest [%]", f"{paper3['difference_min_percent']:.2f}", f"{min(diffs):.3g}"],
-                    ["end-point difference, highest [%]", f"{paper3['difference_max_percent']:.2f}", f"{max(diffs):.3g}"],
-                    ["end-point difference, mean [%]", f"{paper3['difference_mean_percent']:.2f}", f"{np.mean(diffs):.3g}"],
+                    ["r, lowest", f"{paper3.r_min:.4f}", f"{min(rs):.4f}"],
+                    ["r, highest", f"{paper3.r_max:.4f}", f"{max(rs):.4f}"],
+                    ["end-point difference, lowest [%]", f"{paper3.difference_min_percent:.2f}", f"{min(diffs):.3g}"],
+                    ["end-point difference, highest [%]", f"{paper3.difference_max_percent:.2f}", f"{max(diffs):.3g}"],
+                    ["end-point difference, mean [%]", f"{paper3.difference_mean_percent:.2f}", f"{np.mean(diffs):.3g}"],
                 ],
             ),
             paragraph("Correlation coefficient r per recording and joint:"),
@@ -109,8 +111,8 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         ]))
     rows = []
     for k, r in enumerate(results):
-        paper_s = paper4["seconds"][k] if k < len(paper4["seconds"]) else float("nan")
-        paper_q = paper4["tmc_pinch_rad"][k] if k < len(paper4["tmc_pinch_rad"]) else float("nan")
+        paper_s = paper4.seconds[k] if k < len(paper4.seconds) else float("nan")
+        paper_q = paper4.tmc_pinch_rad[k] if k < len(paper4.tmc_pinch_rad) else float("nan")
         if r.ok and "thumb_tmc" not in r.measured_joints:
             rows.append([r.name, f"{paper_s:.3f}", f"{r.seconds:.3f}", f"{paper_q:.4f}", "not measured", "", ""])
         elif r.ok:
@@ -120,7 +122,7 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         else:
             rows.append([r.name, f"{paper_s:.3f}", r.status, f"{paper_q:.4f}", "", "", ""])
     sections.append(("Table 4: TMC angle in the pinch posture and computation time", [
-        paragraph(f"Barroso: {config['literature']['barroso_mean_sd'][0]} ± {config['literature']['barroso_mean_sd'][1]} rad "
+        paragraph(f"Barroso: {config.literature.barroso_mean_sd[0]} ± {config.literature.barroso_mean_sd[1]} rad "
                   f"({barroso[0]:.4f} to {barroso[1]:.4f}); Leon: {leon[0]} to {leon[1]} rad. The paper's k-th "
                   "subject is set beside our k-th recording. handdyn's time covers the whole processing of the "
                   "recording (reading, angles, smoothing, RNEA, ABA, metrics); the paper's is MotionSolve's."),
@@ -187,16 +189,14 @@ def write_folder_report(results: list[RecordingResult], config: dict, path: Path
         "Angles follow the paper's marker method; each is smoothed (spline p = 0.998, normalised "
         "abscissa) and normalised to the model's range from the initial pose to the lateral pinch "
         "posture; middle, ring and small fingers follow the index. Torques by RNEA, simulation by ABA "
-        f"starting {'at rest' if config['dynamics'].get('start') == 'rest' else 'in the expected initial state'}."
+        f"starting {'at rest' if config.dynamics.start == 'rest' else 'in the expected initial state'}."
         + (" These recordings are synthetic, as their folder's README.md says (handdyn's sample data)."
            if data_dir is not None and _described_as_synthetic(data_dir) else ""), "note")]))
-    processing, dynamics = config["processing"], config["dynamics"]
+    processing, dynamics = config.processing, config.dynamics
     inputs = [("recordings", str(data_dir.resolve()) if data_dir is not None else ""),
-              ("protocol", str(processing.get("protocol", "paper"))), ("side", str(processing.get("side", "auto"))),
-              ("angles", str(processing.get("method", "plane"))),
-              ("smoothing", f"Butterworth {processing['smoothing_hz']:g} Hz" if processing.get("smoothing_hz")
-               else f"spline p = {processing.get('smoothing_p', 0.998):g}"),
-              ("gaps filled up to", f"{processing.get('max_gap_frames')} frames"),
-              ("simulation", f"{dynamics.get('integrator')} integrator, {dynamics.get('interpolation')} torque, "
-                             f"start {dynamics.get('start')}")]
+              ("protocol", processing.protocol), ("side", processing.side), ("angles", processing.method),
+              ("smoothing", f"Butterworth {processing.smoothing_hz:g} Hz" if processing.smoothing_hz
+               else f"spline p = {processing.smoothing_p:g}"),
+              ("gaps filled up to", f"{processing.max_gap_frames} frames"),
+              ("simulation", f"{dynamics.integrator} integrator, {dynamics.interpolation} torque, start {dynamics.start}")]
     write_report(path, "handdyn validation of the lateral pinch model", sections, inputs)

@@ -32,6 +32,7 @@ four readings, and ``reading`` chooses one:
 from __future__ import annotations
 
 import time as clock
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +41,8 @@ from handdyn.dynamics import joint_derivatives
 from handdyn.errors import InputError
 from handdyn.files import claim_output_dir
 from handdyn.hand import Hand
-from handdyn.pipelines.common import DynamicsRun, load_toml, run_dynamics, write_dynamics_files
+from handdyn.pipelines.common import DynamicsRun, run_dynamics, write_dynamics_files
+from handdyn.pipelines.config import Kinematics, Reading, VerificationConfig, load_verification_config, with_changes
 from handdyn.plots import plot_expected_vs_obtained, plot_torques, save_figure
 from handdyn.report import image, link, paragraph, table, write_report
 from handdyn.signals import SmoothingSpline, normalise_to_range, sigmoid
@@ -50,43 +52,43 @@ from handdyn.viewer import animation_html
 CONFIG_NAME = "verification.toml"
 
 
-def load_config(path: str | Path | None = None) -> dict:
-    """The verification parameters (the packaged verification.toml unless ``path`` is given)."""
-    return load_toml(CONFIG_NAME, path)
+def load_config(path: str | Path | None = None) -> VerificationConfig:
+    """The verification parameters (the packaged verification.toml unless ``path`` is given), frozen."""
+    return load_verification_config(path)
 
 
-def reading_of(kinematics: dict) -> tuple[str, dict]:
+def reading_of(kinematics: Kinematics) -> tuple[str, Reading]:
     """The name and parameters of the configured reading of the paper's recipe."""
-    name = kinematics["reading"]
-    readings = kinematics.get("readings", {})
+    name = kinematics.reading
+    readings = kinematics.readings
     if name not in readings:
         raise InputError(f"unknown reading '{name}': expected one of {', '.join(readings)}", field="kinematics.reading")
     return name, readings[name]
 
 
-def sigmoid_signal(kinematics: dict) -> tuple[np.ndarray, np.ndarray]:
+def sigmoid_signal(kinematics: Kinematics) -> tuple[np.ndarray, np.ndarray]:
     """Time [s] and the smoothed, unnormalised sigmoid signal of the paper's verification, in the
     configured reading (module docstring)."""
     _, reading = reading_of(kinematics)
-    n = int(kinematics["samples"])
-    plateau = int(reading["plateau_samples"])
+    n = kinematics.samples
+    plateau = reading.plateau_samples
     if plateau < 0 or n <= 2 * plateau + 1 or n < 10:
         raise InputError(f"samples ({n}) must be at least 10 and exceed 2 * plateau_samples ({plateau}) + 1",
                          field="samples")
-    if not float(kinematics["duration_s"]) > 0:
-        raise InputError(f"duration must be positive, got {kinematics['duration_s']}", field="duration_s")
-    time = np.linspace(0.0, float(kinematics["duration_s"]), n)
-    start, end = float(kinematics["start_level"]), float(kinematics["end_level"])
-    curve = sigmoid(time, reading["amplitude"], kinematics["steepness"], kinematics["shift_s"])
-    if reading["append"] and plateau > 0:
+    if not kinematics.duration_s > 0:
+        raise InputError(f"duration must be positive, got {kinematics.duration_s}", field="duration_s")
+    time = np.linspace(0.0, kinematics.duration_s, n)
+    start, end = kinematics.start_level, kinematics.end_level
+    curve = sigmoid(time, reading.amplitude, kinematics.steepness, kinematics.shift_s)
+    if reading.append and plateau > 0:
         # The flat segments lengthen the signal at the same spacing; the logistic keeps its clock.
-        if reading["meet_plateaus"]:
+        if reading.meet_plateaus:
             curve = start + (curve - curve[0]) / (curve[-1] - curve[0]) * (end - start)
         raw = np.concatenate([np.full(plateau, start), curve, np.full(plateau, end)])
         time = np.arange(raw.size) * (time[1] - time[0])
-        return time, SmoothingSpline(time, raw, kinematics["smoothing_p"])(time)
+        return time, SmoothingSpline(time, raw, kinematics.smoothing_p)(time)
     middle = slice(plateau, n - plateau)
-    if reading["meet_plateaus"] and plateau > 0:
+    if reading.meet_plateaus and plateau > 0:
         # The value at the last start-level sample maps to the start level, the value at the first
         # end-level sample to the end level: the joined signal is continuous.
         low, high = curve[plateau - 1], curve[n - plateau]
@@ -95,33 +97,33 @@ def sigmoid_signal(kinematics: dict) -> tuple[np.ndarray, np.ndarray]:
     raw[:plateau] = start
     raw[n - plateau:] = end
     raw[middle] = curve[middle]
-    return time, SmoothingSpline(time, raw, kinematics["smoothing_p"])(time)
+    return time, SmoothingSpline(time, raw, kinematics.smoothing_p)(time)
 
 
-def expected_kinematics(hand: Hand, kinematics: dict) -> TimeSeries:
+def expected_kinematics(hand: Hand, kinematics: Kinematics) -> TimeSeries:
     """The expected joint angles of the verification, in [rad]: the signal's range mapped onto
     each joint's range from the ``from_posture`` to the ``to_posture``."""
     time, signal = sigmoid_signal(kinematics)
-    start, end = hand.posture(kinematics["from_posture"]), hand.posture(kinematics["to_posture"])
+    start, end = hand.posture(kinematics.from_posture), hand.posture(kinematics.to_posture)
     q = normalise_to_range(np.repeat(signal[:, None], hand.nq, axis=1), start, end)
     return TimeSeries(time, q, hand.joint_names, "rad")
 
 
-def run_verification(hand: Hand, config: dict | None = None) -> DynamicsRun:
+def run_verification(hand: Hand, config: VerificationConfig | None = None) -> DynamicsRun:
     """Run the verification in memory; nothing is written."""
     config = config or load_config()
-    dynamics = config["dynamics"]
+    dynamics = config.dynamics
     start = clock.perf_counter()
-    expected = expected_kinematics(hand, config["kinematics"])
+    expected = expected_kinematics(hand, config.kinematics)
     kinematics_seconds = clock.perf_counter() - start
     # The smoothed signal is not exactly at rest at t = 0: start in the expected initial state.
-    v0 = joint_derivatives(expected.time, expected.values, dynamics["derivatives"])[0][0]
+    v0 = joint_derivatives(expected.time, expected.values, dynamics.derivatives)[0][0]
     run = run_dynamics(hand, expected, dynamics, v0)
     run.seconds["kinematics"] = kinematics_seconds
     return run
 
 
-def _table2_rows(result: DynamicsRun, paper: dict) -> list[list[str]]:
+def _table2_rows(result: DynamicsRun, paper: Mapping[str, tuple[float, ...]]) -> list[list[str]]:
     rows = []
     for m in result.metrics:
         paper_diff, paper_r = paper.get(m.joint, (float("nan"), float("nan")))
@@ -133,7 +135,7 @@ def _table2_rows(result: DynamicsRun, paper: dict) -> list[list[str]]:
     return rows
 
 
-def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path,
+def write_outputs(result: DynamicsRun, hand: Hand, config: VerificationConfig, out: Path,
                   config_path: str | Path | None = None) -> list[Path]:
     """Write the design §3 files of ``handdyn verify`` into ``out`` (each file atomically)."""
     files = write_dynamics_files(result, out)
@@ -146,7 +148,7 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path,
                 out / "torques.png")
     animation_html(hand, result.expected.time, result.expected, out / "animation.html",
                    overlay=result.simulation.q, title="handdyn verification: expected (solid) vs simulated (translucent)")
-    paper = config.get("paper", {}).get("table2", {})
+    paper = config.paper.table2
     diffs = [m.endpoint_difference_percent for m in result.metrics]
     rs = [m.r for m in result.metrics]
     sim = result.simulation
@@ -177,11 +179,11 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path,
                     f"{len(result.expected)} samples over {result.expected.time[-1]:.2f} s; integrator "
                     f"{sim.integrator} with {sim.interpolation} torque interpolation, "
                     f"{sim.evaluations} ABA evaluations; gravity "
-                    f"{'on' if config['dynamics']['gravity'] else 'off'}."
+                    f"{'on' if config.dynamics.gravity else 'off'}."
                 ),
                 paragraph(
-                    f"Reading of the paper's recipe that ran: {reading_of(config['kinematics'])[0]}, "
-                    f"{reading_of(config['kinematics'])[1]['description']}. Then a smoothing spline "
+                    f"Reading of the paper's recipe that ran: {reading_of(config.kinematics)[0]}, "
+                    f"{reading_of(config.kinematics)[1].description}. Then a smoothing spline "
                     "p = 0.99 and min-max normalisation to the initial and pinch postures "
                     "(pipelines/verification.py explains the readings).", "note"),
             ]),
@@ -191,14 +193,14 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: dict, out: Path,
     return files + [out / n for n in ("angles.png", "torques.png", "animation.html", "report.html")]
 
 
-def _run_inputs(hand: Hand, config: dict, config_path) -> list[tuple[str, str]]:
+def _run_inputs(hand: Hand, config: VerificationConfig, config_path) -> list[tuple[str, str]]:
     """What the report says ran: the model and the parameters."""
-    kinematics, dynamics = config["kinematics"], config["dynamics"]
+    kinematics, dynamics = config.kinematics, config.dynamics
     return [("model", str(hand.urdf_path)), ("reading", reading_of(kinematics)[0]),
-            ("motion", f"{kinematics['from_posture']} to {kinematics['to_posture']}, {kinematics['samples']} samples "
-                       f"over {kinematics['duration_s']:g} s"),
-            ("simulation", f"{dynamics['integrator']} integrator, {dynamics['interpolation']} torque, gravity "
-                           f"{'on' if dynamics['gravity'] else 'off'}"),
+            ("motion", f"{kinematics.from_posture} to {kinematics.to_posture}, {kinematics.samples} samples "
+                       f"over {kinematics.duration_s:g} s"),
+            ("simulation", f"{dynamics.integrator} integrator, {dynamics.interpolation} torque, gravity "
+                           f"{'on' if dynamics.gravity else 'off'}"),
             ("parameters", str(Path(config_path).resolve()) if config_path else "the paper's (verification.toml)")]
 
 
@@ -240,7 +242,7 @@ def planar_torque_model(default: Hand, motionview: Hand, inertia: str) -> Hand:
     return replace(default, model=model, _gravity_models={})
 
 
-def run_on_motionview(default: Hand, motionview: Hand, config: dict, inertia: str,
+def run_on_motionview(default: Hand, motionview: Hand, config: VerificationConfig, inertia: str,
                       simulated: Hand | None = None) -> DynamicsRun:
     """The paper's verification process: torques of the planar equations (``inertia`` as
     :func:`planar_torque_model`) for the expected motion, applied to the motionview model (or
@@ -249,37 +251,37 @@ def run_on_motionview(default: Hand, motionview: Hand, config: dict, inertia: st
     from handdyn.dynamics import inverse_dynamics, simulate
     from handdyn.metrics import compare
 
-    settings, dynamics = config["motionview"], config["dynamics"]
+    settings, dynamics = config.motionview, config.dynamics
     seconds = {}
     start = clock.perf_counter()
-    expected = expected_kinematics(default, config["kinematics"])
+    expected = expected_kinematics(default, config.kinematics)
     seconds["kinematics"] = clock.perf_counter() - start
     start = clock.perf_counter()
     if inertia == "own":  # the motionview model's own inverse dynamics, its 15 actuated joints
         own = TimeSeries(expected.time, expected.select(motionview.joint_names), motionview.joint_names, "rad")
-        full = inverse_dynamics(motionview, expected.time, own, gravity=dynamics["gravity"],
-                                derivatives=dynamics["derivatives"])
+        full = inverse_dynamics(motionview, expected.time, own, gravity=dynamics.gravity,
+                                derivatives=dynamics.derivatives)
         torques = TimeSeries(full.time, full.select(expected.names), expected.names, full.unit)
     else:
         torques = inverse_dynamics(planar_torque_model(default, motionview, inertia), expected.time, expected,
-                                   gravity=dynamics["gravity"], derivatives=dynamics["derivatives"])
+                                   gravity=dynamics.gravity, derivatives=dynamics.derivatives)
     seconds["inverse dynamics (RNEA, planar equations)"] = clock.perf_counter() - start
     simulated = simulated or motionview
     v0 = None
-    if settings["start"] == "expected":
-        v0 = TimeSeries(expected.time[:1], joint_derivatives(expected.time, expected.values, dynamics["derivatives"])[0][:1],
+    if settings.start == "expected":
+        v0 = TimeSeries(expected.time[:1], joint_derivatives(expected.time, expected.values, dynamics.derivatives)[0][:1],
                         expected.names, "rad/s").select(simulated.joint_names)[0]
-    elif settings["start"] != "rest":
-        raise InputError(f"unknown start '{settings['start']}': expected rest or expected", field="motionview.start")
+    elif settings.start != "rest":
+        raise InputError(f"unknown start '{settings.start}': expected rest or expected", field="motionview.start")
     start = clock.perf_counter()
-    simulation = simulate(simulated, torques.time, torques, np.zeros(simulated.nq), v0, gravity=dynamics["gravity"],
-                          integrator=settings["integrator"], interpolation=dynamics["interpolation"])
+    simulation = simulate(simulated, torques.time, torques, np.zeros(simulated.nq), v0, gravity=dynamics.gravity,
+                          integrator=settings.integrator, interpolation=dynamics.interpolation)
     seconds["forward simulation (ABA, motionview)"] = clock.perf_counter() - start
     obtained = TimeSeries(simulation.q.time, simulation.q.select(expected.names), expected.names, "rad")
     return DynamicsRun(expected, torques, simulation, compare(expected, obtained), seconds)
 
 
-def table2_score(metrics, paper: dict) -> dict:
+def table2_score(metrics, paper) -> dict:
     """Mean and max end-point difference [%] and the joints within 1 percentage point of Table 2."""
     diffs = {m.joint: m.endpoint_difference_percent for m in metrics}
     within = [j for j, d in diffs.items() if abs(d - paper[j][0]) <= 1.0]
@@ -287,17 +289,14 @@ def table2_score(metrics, paper: dict) -> dict:
             "within": within, "not_within": [j for j in diffs if j not in within]}
 
 
-def motionview_readings(default: Hand, motionview: Hand, config: dict) -> list[dict]:
+def motionview_readings(default: Hand, motionview: Hand, config: VerificationConfig) -> list[dict]:
     """Every reading of the recipe with both inertia choices: Table 2 scores."""
-    import copy
-
     rows = []
-    for reading in config["kinematics"]["readings"]:
+    for reading in config.kinematics.readings:
+        trial = with_changes(config, kinematics__reading=reading)
         for inertia in INERTIA_CHOICES:
-            trial = copy.deepcopy(config)
-            trial["kinematics"]["reading"] = reading
             run = run_on_motionview(default, motionview, trial, inertia)
-            rows.append({"reading": reading, "inertia": inertia, **table2_score(run.metrics, config["paper"]["table2"])})
+            rows.append({"reading": reading, "inertia": inertia, **table2_score(run.metrics, config.paper.table2)})
     return rows
 
 
@@ -324,7 +323,7 @@ def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False
     out = claim_output_dir(out, overwrite, "verify --model motionview")
     config = load_config(config_path)
     default = load_hand()
-    chosen = config["motionview"]["inertia"]
+    chosen = config.motionview.inertia
     runs = {inertia: run_on_motionview(default, motionview, config, inertia) for inertia in INERTIA_CHOICES}
     locked = {inertia: run_on_motionview(default, motionview, config, inertia, second_tmc_locked(motionview))
               for inertia in INERTIA_CHOICES}
@@ -333,7 +332,7 @@ def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False
     readings = motionview_readings(default, motionview, config)
     result = runs[chosen]
     files = write_dynamics_files(result, out)
-    paper = config["paper"]["table2"]
+    paper = config.paper.table2
     by = {k: {m.joint: m for m in r.metrics} for k, r in runs.items()}
     by_locked = {k: {m.joint: m for m in r.metrics} for k, r in locked.items()}
     own_by = {m.joint: m for m in own.metrics}
@@ -379,7 +378,7 @@ def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False
                                   default.digits, "motionview model: expected (solid) vs simulated (dashed), cf. Fig. 12"),
         out / "angles.png",
     )
-    reading, about = reading_of(config["kinematics"])
+    reading, about = reading_of(config.kinematics)
     score = {k: table2_score(r.metrics, paper) for k, r in runs.items()}
     tmc2 = np.degrees(result.simulation.q.column(SECOND_TMC))
     rows = []
@@ -425,9 +424,9 @@ def verify_motionview(motionview: Hand, out: str | Path, overwrite: bool = False
             "motion is at rest well before its last sample, so the end point measures where the torques took it, "
             "but in the literal and logistic readings the motion still moves at the end and the end point "
             "measures lag.")]),
-        ("Run", [paragraph(f"Reading: {reading}, {about}. Start {config['motionview']['start']}, integrator "
-                           f"{config['motionview']['integrator']}, gravity "
-                           f"{'on' if config['dynamics']['gravity'] else 'off'} (off in the MotionView file)."),
+        ("Run", [paragraph(f"Reading: {reading}, {about.description}. Start {config.motionview.start}, integrator "
+                           f"{config.motionview.integrator}, gravity "
+                           f"{'on' if config.dynamics.gravity else 'off'} (off in the MotionView file)."),
                  image("angles.png", "expected vs simulated, motionview model")]),
     ], _run_inputs(motionview, config, config_path))
     return result, files + [out / n for n in ("table2.csv", "readings.csv", "angles.png", "report.html")]
@@ -447,6 +446,6 @@ def verify(hand: Hand, out: str | Path, overwrite: bool = False, config_path: st
     config = load_config(config_path)
     if posture is not None:
         hand.posture(posture)  # an unknown name is an error before anything runs
-        config["kinematics"]["to_posture"] = posture
+        config = with_changes(config, kinematics__to_posture=posture)
     result = run_verification(hand, config)
     return result, write_outputs(result, hand, config, out, config_path)

@@ -17,7 +17,7 @@ from paper_values import JOINTS
 
 from handdyn.errors import HanddynError
 from handdyn.markerset import load_mapping
-from handdyn.pipelines.common import load_toml
+from handdyn.pipelines.config import as_dict, load_validation_config
 from handdyn.recordings import read_recording
 from handdyn.timeseries import read_csv
 
@@ -175,17 +175,17 @@ def test_marker_mapping_reader_survives(tmp_path, content):
 def test_pipeline_config_reader_survives(tmp_path, content):
     path = tmp_path / "validation.toml"
     path.write_bytes(content)
-    config = _survives(lambda p: load_toml("validation.toml", p), path)
+    config = _survives(load_validation_config, path)  # checked, then frozen into its dataclasses
     if config is not None:
-        assert set(config) >= set(tomllib.loads(VALIDATION_TOML))
+        assert set(as_dict(config)) >= set(tomllib.loads(VALIDATION_TOML))
 
 
 @pytest.mark.parametrize("path", sorted(p for p in CORPUS.iterdir() if p.is_file()), ids=lambda p: p.name)
 def test_corpus_of_nasty_files(path):
     if path.suffix == ".toml":
-        reader = load_toml if path.name.startswith("validation") else load_mapping
+        reader = load_validation_config if path.name.startswith("validation") else load_mapping
         with pytest.raises(HanddynError):
-            reader("validation.toml", path) if reader is load_toml else reader(path)
+            reader(path)
     elif path.name.startswith("series"):
         with pytest.raises(HanddynError):
             read_csv(path, "rad", JOINTS, 6)

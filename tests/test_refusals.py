@@ -16,7 +16,7 @@ from handdyn.pipelines.verification import expected_kinematics, load_config
 def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("refusals")
     hand = handdyn.load_hand()
-    kinematics = expected_kinematics(hand, load_config()["kinematics"])
+    kinematics = expected_kinematics(hand, load_config().kinematics)
     handdyn.inverse_dynamics(hand, kinematics.time, kinematics).write_csv(folder / "torques.csv")
     t = np.linspace(0.0, 1.0, 101)
     s = 10 * t**3 - 15 * t**4 + 6 * t**5

@@ -11,6 +11,7 @@ import handdyn.dynamics as dynamics
 from handdyn.dynamics import joint_derivatives
 from handdyn.interpolation import Interpolant, interpolate_at, quintic_hermite
 from handdyn.passive import load_passive
+from handdyn.pipelines.config import with_changes
 from handdyn.pipelines.verification import expected_kinematics, load_config
 
 
@@ -105,9 +106,7 @@ def test_quintic_dense_output_equals_scipys_hermite():
 
 
 def verification_torques(hand, reading):
-    config = load_config()["kinematics"]
-    config["reading"] = reading
-    expected = expected_kinematics(hand, config)
+    expected = expected_kinematics(hand, with_changes(load_config(), kinematics__reading=reading).kinematics)
     t, q = expected.time, expected.values
     return t, handdyn.inverse_dynamics(hand, t, q), q[0], joint_derivatives(t, q)[0][0]
 

@@ -163,6 +163,7 @@ def test_a_recording_is_read_once_whatever_runs_on_it(hand, tmp_path, monkeypatc
     read once (issue 15: pass data, not paths)."""
     import handdyn.recordings as recordings
     from handdyn.pipelines import validation
+    from handdyn.pipelines.config import with_changes
     from handdyn.pipelines.validation import load_config, validate_recording, write_recording_outputs
 
     reads = []
@@ -174,8 +175,7 @@ def test_a_recording_is_read_once_whatever_runs_on_it(hand, tmp_path, monkeypatc
 
     monkeypatch.setattr(validation, "read_recording", counted)
     monkeypatch.setattr(recordings, "read_recording", counted)
-    config = load_config()
-    config["processing"]["method"], config["processing"]["scaled"] = "ik", True
+    config = with_changes(load_config(), processing__method="ik", processing__scaled=True)
     result = validate_recording(hand, DATA / "subject2.csv", config, None)
     assert result.ok, result.error
     result.name = "subject2"

@@ -1,17 +1,19 @@
 """The verification reproduces the paper's recipe, and ABA undoes RNEA on it (Table 2)."""
 
 import csv
+import dataclasses
 
 import numpy as np
 import pytest
 from paper_values import JOINTS, pinch_posture_rad
 
 from handdyn.cli import main
+from handdyn.pipelines.config import with_changes
 from handdyn.pipelines.verification import expected_kinematics, load_config, run_verification, sigmoid_signal
 
 
 def _kinematics(reading, **changes):
-    return dict(load_config()["kinematics"], reading=reading, **changes)
+    return dataclasses.replace(load_config().kinematics, reading=reading, **changes)
 
 
 def test_the_literal_reading_is_the_text_word_for_word():
@@ -33,7 +35,7 @@ def test_the_default_reading_joins_the_logistic_to_the_flat_segments_without_a_j
 
 
 def test_the_default_expected_motion_is_an_s_curve_from_rest_to_the_pinch(hand):
-    expected = expected_kinematics(hand, load_config()["kinematics"])
+    expected = expected_kinematics(hand, load_config().kinematics)
     pinch = hand.posture("lateral_pinch")
     q = expected.values
     velocity = np.gradient(q, expected.time, axis=0)
@@ -47,7 +49,7 @@ def test_the_default_expected_motion_is_an_s_curve_from_rest_to_the_pinch(hand):
 
 
 def test_expected_kinematics_span_initial_to_pinch(hand):
-    expected = expected_kinematics(hand, load_config()["kinematics"])
+    expected = expected_kinematics(hand, load_config().kinematics)
     assert expected.names == tuple(JOINTS)
     assert np.allclose(expected.values.min(axis=0), 0, atol=1e-15)
     assert np.allclose(expected.values.max(axis=0), pinch_posture_rad(), atol=1e-12)
@@ -55,9 +57,7 @@ def test_expected_kinematics_span_initial_to_pinch(hand):
 
 @pytest.mark.parametrize("integrator", ["rk4", "adaptive"])
 def test_aba_undoes_rnea_on_the_verification_case(hand, integrator):
-    config = load_config()
-    config["dynamics"]["integrator"] = integrator
-    result = run_verification(hand, config)
+    result = run_verification(hand, with_changes(load_config(), dynamics__integrator=integrator))
     assert len(result.metrics) == 15
     for m in result.metrics:
         assert m.endpoint_difference_percent <= 0.1, m

@@ -46,7 +46,7 @@ def assert_hand_drawn(png, min_digits=4, min_pixels=150):
 def test_offline_animation_of_the_verification_motion(hand, tmp_path):
     from handdyn.pipelines.verification import expected_kinematics, load_config
 
-    expected = expected_kinematics(hand, load_config()["kinematics"])
+    expected = expected_kinematics(hand, load_config().kinematics)
     viewer = HandViewer(hand)
     frames = viewer.animate(expected.time, expected)
     # The default reading's 4600 samples at 10.37 / 4299 s: 11.09 s at 30 frames per second.

@@ -20,6 +20,7 @@ _EXPORTS = {
     "InputError": "handdyn.errors",
     "SimulationError": "handdyn.errors",
     "Hand": "handdyn.hand",
+    "hand_from_urdf": "handdyn.hand",
     "load_hand": "handdyn.hand",
     "DIGITS": "handdyn.parameters",
     "DIGIT_JOINTS": "handdyn.parameters",

@@ -45,20 +45,23 @@ class Hand:
         model: Pinocchio model (fixed base; its ``gravity`` is Earth's, -9.81 m/s^2 along the
             base z axis; handdyn's dynamics functions choose gravity per call, off by default).
         visual_model: Pinocchio geometry model of the URDF's visual elements.
-        urdf_path: The URDF file the model was built from.
+        urdf_path: The URDF file the model was built from (None for a model built from text).
         joint_names: Names of the configuration vector entries, in order.
         digits: Digit name to its joint names, proximal to distal (for the packaged hand).
         postures: Posture name to joint angles in [rad] (``initial``, ``lateral_pinch``).
         parameters: The parameter table, for the packaged hand (None for another URDF).
+        urdf_text: The URDF the model was built from: what MJCF export and the IK's free-floating
+            model read, so a hand needs no file (:func:`hand_from_urdf`).
     """
 
     model: pin.Model
     visual_model: pin.GeometryModel
-    urdf_path: Path
+    urdf_path: Path | None
     joint_names: tuple[str, ...]
     digits: dict[str, tuple[str, ...]]
     postures: dict[str, np.ndarray]
     parameters: HandParameters | None = None
+    urdf_text: str = ""
     _gravity_models: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -104,18 +107,34 @@ class Hand:
 
 
 def load_urdf_model(urdf: str | Path) -> tuple[pin.Model, pin.GeometryModel]:
-    """Build the Pinocchio model and visual geometry of any fixed-base URDF."""
+    """Build the Pinocchio model and visual geometry of any fixed-base URDF file."""
     path = Path(urdf)
+    return _models_from_text(_read_urdf(path), str(path), _package_dirs(path))
+
+
+def _read_urdf(path: Path) -> str:
     if not path.is_file():
         raise InputError(f"{path}: no such URDF file")
-    # package:// mesh URIs resolve against every folder above the URDF (ROS package layout).
-    package_dirs = [str(p) for p in path.resolve().parents]
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a URDF Pinocchio can load (not UTF-8 text)") from None
+
+
+def _package_dirs(path: Path) -> list[str]:
+    """Where mesh files resolve: the URDF's folder (relative names) and every folder above it
+    (package:// URIs, the ROS package layout)."""
+    return [str(p) for p in (path.resolve().parent, *path.resolve().parents)]
+
+
+def _models_from_text(text: str, where: str, package_dirs: list[str]) -> tuple[pin.Model, pin.GeometryModel]:
     with _native_stderr() as messages:
         try:
-            model, _, visual = pin.buildModelsFromUrdf(str(path), package_dirs)
+            model = pin.buildModelFromXML(text)
+            visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL, package_dirs=package_dirs)
         except (RuntimeError, ValueError) as error:
             reason = next((line.split(":", 1)[1].strip() for line in messages() if line.startswith("Error:")), None)
-            raise InputError(f"{path}: not a URDF Pinocchio can load ({reason or error})") from None
+            raise InputError(f"{where}: not a URDF Pinocchio can load ({reason or error})") from None
     return model, visual
 
 
@@ -164,16 +183,27 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
         path = default_urdf_path(MODELS[str(urdf or "default")])
     else:
         path = Path(urdf)
-    model, visual = load_urdf_model(path)
+    text = _read_urdf(path)
+    # The parameter table describes the packaged hands only (a subject's URDF has its own sizes).
+    packaged = {default_urdf_path().resolve(), default_urdf_path(MODELS["tmc2"]).resolve()} \
+        if default_urdf_path(MODELS["tmc2"]).is_file() else {default_urdf_path().resolve()}
+    return _hand(text, str(path), _package_dirs(path), path, path.resolve() in packaged)
+
+
+def hand_from_urdf(text: str, name: str = "URDF text", package_dirs=()) -> Hand:
+    """A hand model from URDF text (e.g. a subject's scaled model, made in memory); ``name``
+    stands for it in messages, ``package_dirs`` are where its mesh files resolve."""
+    return _hand(text, name, [str(d) for d in package_dirs], None, False)
+
+
+def _hand(text: str, where: str, package_dirs: list[str], path: Path | None, packaged: bool) -> Hand:
+    model, visual = _models_from_text(text, where, package_dirs)
     if model.nq != model.nv:
-        raise InputError(f"{path}: expected single-DOF joints (nq == nv), got nq={model.nq}, nv={model.nv}")
+        raise InputError(f"{where}: expected single-DOF joints (nq == nv), got nq={model.nq}, nv={model.nv}")
     names = tuple(model.names[1:])
     if set(JOINT_NAMES) <= set(names):
         table = load_parameters()
-        # The parameter table describes the packaged hands only (a subject's URDF has its own sizes).
-        packaged = {default_urdf_path().resolve(), default_urdf_path(MODELS["tmc2"]).resolve()} \
-            if default_urdf_path(MODELS["tmc2"]).is_file() else {default_urdf_path().resolve()}
-        parameters = table if path.resolve() in packaged else None
+        parameters = table if packaged else None
         digits: dict[str, tuple[str, ...]] = dict(DIGIT_JOINTS)
         # Joints beyond the 15 (the motionview model's unactuated thumb_tmc_2) hold 0 in a posture.
         order = [names.index(n) for n in JOINT_NAMES]
@@ -193,4 +223,5 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
         digits=digits,
         postures=postures,
         parameters=parameters,
+        urdf_text=text,
     )

@@ -82,10 +82,9 @@ class MarkerIK:
     def __init__(self, hand: Hand, marker_set=None, urdf_text: str | None = None):
         self.hand = hand
         self.markers = marker_set if isinstance(marker_set, dict) else load_marker_set(marker_set)
-        if urdf_text is not None:  # a subject's model (handdyn.calibration), built from its text
-            self.model = pin.buildModelFromXML(urdf_text, pin.JointModelFreeFlyer())
-        else:
-            self.model = pin.buildModelFromUrdf(str(hand.urdf_path), pin.JointModelFreeFlyer())
+        # A subject's model (handdyn.calibration) comes as its text; else the hand's own URDF.
+        self.model = pin.buildModelFromXML(urdf_text if urdf_text is not None else hand.urdf_text,
+                                           pin.JointModelFreeFlyer())
         self.frame_ids = add_marker_frames(self.model, self.markers)
         self.data = self.model.createData()
         self.names = list(self.markers)

@@ -3,6 +3,7 @@ per joint, the URDF's visual shapes as massless, non-colliding geoms, gravity as
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -22,8 +23,8 @@ def build_mjcf(hand: Hand, gravity: bool = False) -> str:
         raise InputError("MJCF export needs MuJoCo: pip install mujoco") from None
     import yourdfpy
 
-    spec = mujoco.MjSpec.from_file(str(hand.urdf_path))
-    spec.modelname = hand.urdf_path.stem
+    spec = mujoco.MjSpec.from_string(hand.urdf_text)
+    spec.modelname = hand.urdf_path.stem if hand.urdf_path is not None else hand.model.name
     spec.compiler.fusestatic = False  # keep the palm and metacarpals as bodies for their visuals
     spec.option.gravity = [0.0, 0.0, -STANDARD_GRAVITY if gravity else 0.0]
     for name in hand.joint_names:
@@ -31,7 +32,7 @@ def build_mjcf(hand: Hand, gravity: bool = False) -> str:
         actuator.name, actuator.target, actuator.trntype = name, name, mujoco.mjtTrn.mjTRN_JOINT
         actuator.gainprm[0] = 1.0  # a motor: the control is the joint torque in N m
     spec.compiler.discardvisual = False  # our visual geoms are what a MuJoCo user will see
-    robot = yourdfpy.URDF.load(str(hand.urdf_path), load_meshes=False, build_scene_graph=False)
+    robot = yourdfpy.URDF.load(io.StringIO(hand.urdf_text), load_meshes=False, build_scene_graph=False)
     materials = {m.name: m.color.rgba for m in robot.robot.materials if m.color is not None}
     bodies = {body.name: body for body in spec.bodies}
     for link in robot.robot.links:

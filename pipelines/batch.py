@@ -71,12 +71,14 @@ class ValidationRun:
         return [r for r in self.results if not r.ok]
 
 
-def _worker_hand(urdf: str | None) -> Hand:
-    """The hand of this process (loaded once per worker process)."""
+def _worker_hand(urdf: tuple[str | None, str]) -> Hand:
+    """The hand of this process (built once per worker process) from the task's (file, text) of
+    its URDF: from the file where there is one (its meshes resolve beside it), else the text."""
     if urdf not in _WORKER_HAND:
-        from handdyn.hand import load_hand
+        from handdyn.hand import hand_from_urdf, load_hand
 
-        _WORKER_HAND[urdf] = load_hand(urdf)
+        path, text = urdf
+        _WORKER_HAND[urdf] = load_hand(path) if path is not None else hand_from_urdf(text)
     return _WORKER_HAND[urdf]
 
 
@@ -97,7 +99,7 @@ def _sealed(record: dict) -> str:
     return json.dumps(dict(record, seal=_seal(record)), indent=1, sort_keys=True)
 
 
-def _fingerprint(path: Path, config: ValidationConfig, mapping: dict | None, urdf: str | None = None) -> dict:
+def _fingerprint(path: Path, config: ValidationConfig, mapping: dict | None, urdf_text: str = "") -> dict:
     """What a recording's results depend on: the input's bytes, the parameters, the model's URDF,
     the version."""
     from importlib.metadata import PackageNotFoundError, version
@@ -109,7 +111,7 @@ def _fingerprint(path: Path, config: ValidationConfig, mapping: dict | None, urd
     return {
         "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
         "config_sha256": hashlib.sha256(json.dumps([as_dict(config), mapping], sort_keys=True).encode()).hexdigest(),
-        "model_sha256": _sha256(Path(urdf)) if urdf else "",
+        "model_sha256": hashlib.sha256(urdf_text.encode()).hexdigest() if urdf_text else "",
         "handdyn": handdyn_version,
     }
 
@@ -153,7 +155,7 @@ def process_recording(task: tuple) -> RecordingResult:
     path, folder = Path(path), Path(out) / name
     if not inside(folder, out) or folder.resolve() == Path(out).resolve():
         raise InputError(f"recording folder '{name}' would lie outside the output folder", path=str(out))
-    fingerprint = _fingerprint(path, config, mapping, urdf)
+    fingerprint = _fingerprint(path, config, mapping, urdf[1])
     if resume and (done := _resumed(path, folder, fingerprint, name)) is not None:
         return done
     hand = _worker_hand(urdf)
@@ -255,7 +257,9 @@ def _check_cluster_sees(client, tasks: list[tuple]) -> None:
     client gives: the workers need the client's filesystem (shared, at the same paths)."""
     expected = {task[1]: Path(task[1]).stat().st_size for task in tasks}
     expected[tasks[0][4]] = -1
-    expected[tasks[0][0]] = Path(tasks[0][0]).stat().st_size
+    urdf_file = tasks[0][0][0]
+    if urdf_file is not None:  # (a model built from text travels in the task itself)
+        expected[urdf_file] = Path(urdf_file).stat().st_size
     for worker, unseen in client.run(unseen_paths, expected).items():
         if unseen:
             raise InputError(
@@ -337,7 +341,8 @@ def _validate_locked(hand, data_dir, recordings, out, *, overwrite, markers, con
                           processing__accept_implausible=accept_implausible)
     mapping = resolve_mapping(markers, data_dir, tuple(load_protocol(config.processing.protocol).markers))
     # Absolute paths: a worker of a cluster runs in a directory of its own.
-    urdf, target = str(Path(hand.urdf_path).resolve()), str(out.resolve())
+    urdf = (str(Path(hand.urdf_path).resolve()) if hand.urdf_path is not None else None, hand.urdf_text)
+    target = str(out.resolve())
     tasks = [(urdf, str(path.resolve()), config, mapping, target, resume, names[path]) for path in recordings]
     jobs = jobs or os.cpu_count() or 1
     by_name = {}

@@ -22,7 +22,7 @@ import numpy as np
 from handdyn.dynamics import joint_derivatives
 from handdyn.errors import HanddynError, InputError
 from handdyn.files import atomic_output, atomic_write_text, spreadsheet_safe
-from handdyn.hand import Hand
+from handdyn.hand import Hand, hand_from_urdf
 from handdyn.ik import ik_from_recording
 from handdyn.marker_angles import MARKER_TMC_COLUMN, MEASURED_JOINTS, for_file
 from handdyn.markerset import DEFAULT_MAX_GAP
@@ -137,16 +137,6 @@ def raw_expected(hand: Hand, angles: TimeSeries) -> TimeSeries:
     return TimeSeries(angles.time, q, hand.joint_names, "rad")
 
 
-def _hand_from_text(urdf: str) -> Hand:
-    import tempfile
-
-    from handdyn.hand import load_hand
-
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "subject.urdf"
-        path.write_text(urdf)
-        return load_hand(path)
-
 
 @dataclass
 class RecordingResult:
@@ -242,7 +232,7 @@ def validate_recording(hand: Hand, path: Path, config: ValidationConfig, mapping
         result.metrics = result.run.metrics
         if processing.scaled:
             result.subject_urdf, result.scale_ratios = subject_urdf(recording, mapping)
-            subject = _hand_from_text(result.subject_urdf)
+            subject = hand_from_urdf(result.subject_urdf, f"{path.name}: the subject's scaled model")
             raw = raw_expected(subject, result.angles)
             result.scaled_run = run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics))
             result.scaled_metrics = result.scaled_run.metrics

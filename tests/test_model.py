@@ -196,3 +196,30 @@ def test_urdf_ships_in_the_wheel_and_loads_from_it(tmp_path):
     version = subprocess.run([sys.executable, "-m", "handdyn", "--version"], capture_output=True, text=True,
                              cwd=tmp_path, env={"PYTHONPATH": str(tmp_path / "site"), "PATH": ""})
     assert version.returncode == 0 and version.stdout.startswith(f"handdyn {wheel.name.split('-')[1]} ("), version
+
+
+def test_a_hand_from_urdf_text_is_the_hand_from_its_file(tmp_path):
+    """Data, not paths: the same model from the text alone (no file), and the tools that read
+    the URDF again (MJCF export, the IK's free-floating model) take it from the text."""
+    import pinocchio as pin
+
+    import handdyn
+    from handdyn.ik import MarkerIK
+
+    from_file = handdyn.load_hand()
+    text = from_file.urdf_path.read_text()
+    from_text = handdyn.hand_from_urdf(text, "subject")
+    assert from_text.urdf_path is None and from_text.urdf_text == text
+    assert from_text.joint_names == from_file.joint_names and from_text.digits == from_file.digits
+    q = from_file.posture("lateral_pinch")
+    a, b = from_file.model.createData(), from_text.model.createData()
+    assert np.array_equal(pin.crba(from_file.model, a, q), pin.crba(from_text.model, b, q))
+    assert len(from_text.visual_model.geometryObjects) == len(from_file.visual_model.geometryObjects)
+    assert MarkerIK(from_text).model.nq == from_file.nq + 7  # the free-floating IK model
+    pytest.importorskip("mujoco")
+    from handdyn.mjcf import build_mjcf
+
+    assert build_mjcf(from_text).replace('model="right_hand"', "") == build_mjcf(from_file).replace(
+        'model="right_hand"', "")
+    with pytest.raises(handdyn.InputError, match="subject: not a URDF Pinocchio can load"):
+        handdyn.hand_from_urdf("<robot name='x'><link name='a'/></robot", "subject")

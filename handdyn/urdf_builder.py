@@ -33,6 +33,7 @@ from handdyn.parameters import (
     Segment,
     load_parameters,
 )
+from handdyn.urdf_xml import UrdfDocument
 
 MATERIALS = {
     "bone": (0.93, 0.89, 0.80, 1.0),
@@ -126,108 +127,48 @@ def digit_geometry(params: HandParameters) -> dict[str, DigitGeometry]:
     return geometry
 
 
-def _num(value: float) -> str:
-    text = f"{value:.10g}"
-    return "0" if text in ("-0", "0") else text
-
-
-def _vec(values) -> str:
-    return " ".join(_num(v) for v in values)
-
-
-def _origin(pose: Pose) -> str:
+def _rpy(pose: Pose) -> np.ndarray:
     rpy = Rotation.from_matrix(pose.rotation).as_euler("xyz")
-    rpy = np.where(np.abs(rpy) < 1e-13, 0.0, rpy)
-    return f'<origin xyz="{_vec(pose.origin)}" rpy="{_vec(rpy)}"/>'
+    return np.where(np.abs(rpy) < 1e-13, 0.0, rpy)
 
 
-def _cylinder_link(segment: Segment, material: str, joint_sphere: bool) -> str:
+def _cylinder_link(urdf: UrdfDocument, segment: Segment, material: str, joint_sphere: bool) -> None:
     """A segment along its link's x axis, from the joint at x = 0 to x = D."""
     s = segment
-    lines = [
-        f'  <link name="{s.name}">',
-        "    <inertial>",
-        f'      <origin xyz="{_num(s.com)} 0 0" rpy="0 0 0"/>',
-        f'      <mass value="{_num(s.mass)}"/>',
-        f'      <inertia ixx="{_num(s.axial_inertia)}" ixy="0" ixz="0" '
-        f'iyy="{_num(s.transverse_inertia)}" iyz="0" izz="{_num(s.transverse_inertia)}"/>',
-        "    </inertial>",
-        "    <visual>",
-        f'      <origin xyz="{_num(s.length / 2)} 0 0" rpy="0 {_num(np.pi / 2)} 0"/>',
-        f'      <geometry><cylinder radius="{_num(s.radius)}" length="{_num(s.length)}"/></geometry>',
-        f'      <material name="{material}"/>',
-        "    </visual>",
-    ]
+    link = urdf.link(s.name)
+    urdf.inertial(link, [s.com, 0.0, 0.0], s.mass, np.diag([s.axial_inertia, s.transverse_inertia, s.transverse_inertia]))
+    urdf.visual(link, "cylinder", {"radius": [s.radius], "length": [s.length]}, material,
+                [s.length / 2, 0.0, 0.0], [0.0, np.pi / 2, 0.0])
     if joint_sphere:
-        lines += [
-            "    <visual>",
-            '      <origin xyz="0 0 0" rpy="0 0 0"/>',
-            f'      <geometry><sphere radius="{_num(0.5 * s.radius)}"/></geometry>',
-            '      <material name="joint"/>',
-            "    </visual>",
-        ]
-    lines.append("  </link>")
-    return "\n".join(lines)
+        urdf.visual(link, "sphere", {"radius": [0.5 * s.radius]}, "joint", [0.0, 0.0, 0.0])
 
 
-def _joint(name: str, kind: str, parent: str, child: str, pose: Pose, limits=None, params=None) -> str:
-    lines = [
-        f'  <joint name="{name}" type="{kind}">',
-        f'    <parent link="{parent}"/>',
-        f'    <child link="{child}"/>',
-        f"    {_origin(pose)}",
-    ]
-    if kind == "revolute":
-        lower, upper = limits
-        lines += [
-            '    <axis xyz="0 0 1"/>',
-            f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" '
-            f'effort="{_num(params.effort)}" velocity="{_num(params.velocity)}"/>',
-        ]
-    lines.append("  </joint>")
-    return "\n".join(lines)
+def _joint(urdf: UrdfDocument, name: str, kind: str, parent: str, child: str, pose: Pose, limits=None, params=None,
+           axis=(0.0, 0.0, 1.0)) -> None:
+    revolute = kind == "revolute"
+    urdf.joint(name, kind, parent, child, pose.origin, _rpy(pose), axis=axis if revolute else None,
+               limit=(limits[0], limits[1], params.effort, params.velocity) if revolute else None)
 
 
-def _palm_link(params: HandParameters, geometry: dict[str, DigitGeometry]) -> str:
+def _palm_link(urdf: UrdfDocument, geometry: dict[str, DigitGeometry]) -> None:
     mcps = np.array([geometry[f].first_joint.origin for f in FINGERS])
     lateral = [mcps[:, 1].min() - PALM_MARGIN, mcps[:, 1].max() + PALM_MARGIN]
     length = mcps[:, 0].mean()
     centre = [0.5 * length, 0.5 * sum(lateral), mcps[:, 2].mean()]
-    size = [length, lateral[1] - lateral[0], PALM_THICKNESS]
-    return "\n".join(
-        [
-            '  <link name="palm">',
-            "    <visual>",
-            f'      <origin xyz="{_vec(centre)}" rpy="0 0 0"/>',
-            f'      <geometry><box size="{_vec(size)}"/></geometry>',
-            '      <material name="palm"/>',
-            "    </visual>",
-            "  </link>",
-        ]
-    )
+    urdf.visual(urdf.link("palm"), "box", {"size": [length, lateral[1] - lateral[0], PALM_THICKNESS]}, "palm", centre)
 
 
-def _trapezium_link(params: HandParameters) -> str:
+def _trapezium_link(urdf: UrdfDocument, params: HandParameters) -> None:
     """The trapezium, the TMC joint's fixed partner (no mass: it is not in Table 1)."""
     point, _ = motionview_to_base(params)
     centre = point(params.motionview_points["crosspin_to"])
     radius = 0.5 * params.segments["thumb_metacarpal"].radius
-    return "\n".join(
-        [
-            '  <link name="trapezium">',
-            "    <visual>",
-            f'      <origin xyz="{_vec(centre)}" rpy="0 0 0"/>',
-            f'      <geometry><sphere radius="{_num(radius)}"/></geometry>',
-            '      <material name="bone"/>',
-            "    </visual>",
-            "  </link>",
-        ]
-    )
+    urdf.visual(urdf.link("trapezium"), "sphere", {"radius": [radius]}, "bone", centre)
 
 
-def _tip(segment: Segment, name: str) -> list[str]:
-    pose = Pose(np.array([segment.length, 0.0, 0.0]), np.eye(3))
-    return [f'  <link name="{name}"/>', _joint(f"{name}_fixed", "fixed", segment.name, name, pose)]
+def _tip(urdf: UrdfDocument, segment: Segment, name: str) -> None:
+    urdf.link(name)
+    _joint(urdf, f"{name}_fixed", "fixed", segment.name, name, Pose(np.array([segment.length, 0.0, 0.0]), np.eye(3)))
 
 
 #: The second TMC degree of freedom of the ``tmc2`` variant: flexion/extension of the first
@@ -247,17 +188,11 @@ def build_urdf(params: HandParameters | None = None, tmc_dofs: int = 1) -> str:
     params = params or load_parameters()
     geometry = digit_geometry(params)
     base = Pose(np.zeros(3), np.eye(3))
-    parts = [
-        '<?xml version="1.0"?>',
-        "<!-- Generated by handdyn.urdf_builder from handdyn/data/right_hand.toml: edit the table,",
-        "     then run `make urdf`. SI units. Sources of every number: urdf/README.md. -->",
-        '<robot name="right_hand">',
-    ]
-    parts += [
-        f'  <material name="{name}"><color rgba="{_vec(rgba)}"/></material>'
-        for name, rgba in MATERIALS.items()
-    ]
-    parts.append(_palm_link(params, geometry))
+    urdf = UrdfDocument("right_hand", "Generated by handdyn.urdf_builder from handdyn/data/right_hand.toml: edit the "
+                        "table,\n     then run `make urdf`. SI units. Sources of every number: urdf/README.md.")
+    for name, rgba in MATERIALS.items():
+        urdf.material(name, rgba)
+    _palm_link(urdf, geometry)
     for digit in DIGITS:
         segments = [params.segments[name] for name in DIGIT_SEGMENTS[digit]]
         joints = DIGIT_JOINTS[digit]
@@ -265,15 +200,13 @@ def build_urdf(params: HandParameters | None = None, tmc_dofs: int = 1) -> str:
         if placement.metacarpal is None:
             # urdfdom orders a link's children by joint name and Pinocchio numbers joints in that
             # order: "carpus_trapezium" sorts before "index_cmc", so the thumb comes first.
-            parts.append(_trapezium_link(params))
-            parts.append(_joint("carpus_trapezium", "fixed", "palm", "trapezium", base))
+            _trapezium_link(urdf, params)
+            _joint(urdf, "carpus_trapezium", "fixed", "palm", "trapezium", base)
             parent, parent_pose = "trapezium", base
         else:
             metacarpal = params.segments[METACARPALS[digit]]
-            parts.append(_cylinder_link(metacarpal, "bone", joint_sphere=False))
-            parts.append(
-                _joint(f"{digit}_cmc", "fixed", "palm", metacarpal.name, placement.metacarpal)
-            )
+            _cylinder_link(urdf, metacarpal, "bone", joint_sphere=False)
+            _joint(urdf, f"{digit}_cmc", "fixed", "palm", metacarpal.name, placement.metacarpal)
             parent, parent_pose = metacarpal.name, placement.metacarpal
         for k, (joint, segment) in enumerate(zip(joints, segments)):
             if k == 0:
@@ -281,24 +214,20 @@ def build_urdf(params: HandParameters | None = None, tmc_dofs: int = 1) -> str:
             else:
                 pose = Pose(np.array([segments[k - 1].length, 0.0, 0.0]), np.eye(3))
             if joint == "thumb_tmc" and tmc_dofs == 2:
-                parts.append('  <link name="thumb_tmc_cross"/>')
-                parts.append(_joint(joint, "revolute", parent, "thumb_tmc_cross", pose, params.limits[joint], params))
+                urdf.link("thumb_tmc_cross")
+                _joint(urdf, joint, "revolute", parent, "thumb_tmc_cross", pose, params.limits[joint], params)
                 # About the thumb frame's -y (positive turns the metacarpal toward the palm), with
                 # no turn of the frame: the metacarpal keeps the thumb frame's axes.
-                parts.append(_cylinder_link(segment, "skin", joint_sphere=True))
-                parts.append(_joint(TMC_FLEXION, "revolute", "thumb_tmc_cross", segment.name,
-                                    Pose(np.zeros(3), np.eye(3)), TMC_FLEXION_LIMITS, params)
-                             .replace('<axis xyz="0 0 1"/>', '<axis xyz="0 -1 0"/>'))
+                _cylinder_link(urdf, segment, "skin", joint_sphere=True)
+                _joint(urdf, TMC_FLEXION, "revolute", "thumb_tmc_cross", segment.name, Pose(np.zeros(3), np.eye(3)),
+                       TMC_FLEXION_LIMITS, params, axis=(0.0, -1.0, 0.0))
                 parent = segment.name
                 continue
-            parts.append(_cylinder_link(segment, "skin", joint_sphere=True))
-            parts.append(
-                _joint(joint, "revolute", parent, segment.name, pose, params.limits[joint], params)
-            )
+            _cylinder_link(urdf, segment, "skin", joint_sphere=True)
+            _joint(urdf, joint, "revolute", parent, segment.name, pose, params.limits[joint], params)
             parent = segment.name
-        parts += _tip(segments[-1], f"{digit}_tip")
-    parts.append("</robot>")
-    return "\n".join(parts) + "\n"
+        _tip(urdf, segments[-1], f"{digit}_tip")
+    return urdf.text()
 
 
 def main(argv: list[str] | None = None) -> int:

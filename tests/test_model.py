@@ -223,3 +223,22 @@ def test_a_hand_from_urdf_text_is_the_hand_from_its_file(tmp_path):
         'model="right_hand"', "")
     with pytest.raises(handdyn.InputError, match="subject: not a URDF Pinocchio can load"):
         handdyn.hand_from_urdf("<robot name='x'><link name='a'/></robot", "subject")
+
+
+def test_urdf_documents_escape_what_they_are_given():
+    """Built with ElementTree: a name holding XML's special characters comes back as it went in,
+    and the numbers are the values to their printed digits."""
+    from xml.etree import ElementTree
+
+    from handdyn.urdf_xml import UrdfDocument
+
+    urdf = UrdfDocument('hand "A" & <B>', "a test", digits=6)
+    link = urdf.link("a<b")
+    urdf.inertial(link, [0.01, 0, 0], 0.0123456789, np.diag([1e-6, 2e-6, 2e-6]))
+    urdf.link("c&d")
+    urdf.joint("j'1", "revolute", "a<b", "c&d", [0.02, 0, 0], axis=[0, 0, 1], limit=(-0.1, 1.5, 2.0, 3.0))
+    root = ElementTree.fromstring(urdf.text().split("\n", 2)[2])
+    assert root.get("name") == 'hand "A" & <B>'
+    assert [e.get("name") for e in root.iter("link")] == ["a<b", "c&d"]
+    assert root.find("link/inertial/mass").get("value") == "0.0123457"
+    assert root.find("joint/limit").attrib == {"lower": "-0.1", "upper": "1.5", "effort": "2", "velocity": "3"}

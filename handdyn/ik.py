@@ -136,7 +136,12 @@ class MarkerIK:
         return q
 
     def solve_frame(self, targets: np.ndarray, q: np.ndarray):
-        """One frame: (q, rms [m], worst marker, worst distance [m], iterations)."""
+        """One frame: (q, rms [m], worst marker, worst distance [m], iterations).
+
+        Levenberg-Marquardt on the tangent space of the free-floating base, with the joint limits
+        as an active set. SciPy's ``least_squares`` (bounded, trust-region reflective) finds the
+        same optimum from the same residuals and Jacobians (tests/test_ik.py) but takes twice as
+        long per frame (3.2 against 1.5 ms on benchmarks/bench_ik.py's take): kept for speed."""
         visible = np.all(np.isfinite(targets), axis=1)
         if visible.sum() < 3:
             raise InputError(f"only {int(visible.sum())} markers visible in a frame, inverse kinematics needs 3")

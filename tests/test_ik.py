@@ -89,3 +89,44 @@ def test_handdyn_ik_writes_angles_and_errors(tmp_path):
     errors = (tmp_path / "errors.csv").read_text().splitlines()
     assert errors[0].startswith("time,rms_error_m,worst_marker,worst_error_m,iterations,IE_error_m,") and len(errors) == 601
     assert (tmp_path / "errors.png").stat().st_size > 0 and "calibrated on" in done.stdout
+
+
+def test_the_hand_written_levenberg_marquardt_finds_scipys_bounded_least_squares_optimum(hand):
+    """The IK's own LM loop (kept because it is twice as fast: 1.5 against 3.2 ms per frame on
+    benchmarks/bench_ik.py's take) against SciPy's least_squares (trust-region reflective with the
+    joint limits as bounds) on the same residuals and Jacobians, frame by frame: the same angles."""
+    import synthetic_hand
+    from scipy.optimize import least_squares
+
+    from handdyn.ik import smooth_markers
+
+    take_time, take, _ = synthetic_hand.markers()
+    solver = MarkerIK(hand)
+    smoothed = smooth_markers(take_time, take, 0.998)
+    targets = np.stack([smoothed[n] for n in solver.names], axis=1)[::30]
+    joints = solver.columns[6:] - 6
+    lower = np.concatenate([np.full(6, -np.inf), solver.lower[joints]])
+    upper = np.concatenate([np.full(6, np.inf), solver.upper[joints]])
+    q = solver.initial_pose(targets[0])
+    for frame in targets:
+        visible = np.all(np.isfinite(frame), axis=1)
+        start = q.copy()
+
+        def configuration(x, start=start):
+            dq = np.zeros(solver.model.nv)
+            dq[:6] = x[:6]
+            c = pin.integrate(solver.model, start, dq)
+            c[7:][joints] = x[6:]
+            return c
+
+        def residual(x, frame=frame, visible=visible, configuration=configuration):
+            return solver._residual(configuration(x), frame, visible)[0].ravel()
+
+        x0 = np.clip(np.concatenate([np.zeros(6), start[7:][joints]]), lower, upper)
+        reference = configuration(least_squares(residual, x0, bounds=(lower, upper), method="trf", x_scale="jac",
+                                                xtol=1e-12, ftol=1e-14, gtol=1e-14).x)
+        q = solver.solve_frame(frame, start)[0]
+        cost = lambda c, frame=frame, visible=visible: float(np.sum(solver._residual(c, frame, visible)[0] ** 2))
+        # The same optimum: its cost to 1e-6, its angles to 0.01 deg (the IK is accurate to 0.5-1 deg).
+        assert cost(q) <= cost(reference) * (1 + 1e-6)
+        assert np.abs(q[7:] - reference[7:]).max() < np.radians(0.01)

@@ -239,6 +239,18 @@ def _number(cell: str, where: str, what: str) -> float:
     return value
 
 
+def _numbers_fast(rows: list[list[str]], width: int) -> np.ndarray | None:
+    """The rows as numbers through NumPy (blank cells NaN), or None where a row is not exactly
+    ``width`` cells of finite numbers or blanks: the cell-by-cell reading then names the fault."""
+    if any(len(cells) != width for cells in rows):
+        return None
+    try:
+        data = np.array([[c if c.strip() else "nan" for c in cells] for cells in rows], dtype=float)
+    except ValueError:
+        return None
+    return None if np.isinf(data).any() else data
+
+
 def _numeric_table(rows: list[list[str]], width: int, first_line: int, where: str) -> tuple[np.ndarray, list[str]]:
     """The data rows as numbers (blank cells NaN), ``width`` cells each; a last row cut off
     mid-way (an export that stopped) is dropped with a note. ``first_line``: the file line of
@@ -249,7 +261,10 @@ def _numeric_table(rows: list[list[str]], width: int, first_line: int, where: st
         notes.append(f"dropped the truncated last row (fewer than the header's {width} cells)")
     if not rows:
         raise InputError("no frames after the header", path=where)
-    data = np.full((len(rows), width), np.nan)
+    data = _numbers_fast(rows, width)
+    if data is not None:
+        return data, notes
+    data = np.full((len(rows), width), np.nan)  # cell by cell, to name the first bad one
     for i, cells in enumerate(rows):
         if len(cells) > width and any(c.strip() for c in cells[width:]):
             raise InputError(f"line {first_line + i} has {len(cells)} cells, the header {width}", path=where)

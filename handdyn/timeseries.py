@@ -79,6 +79,35 @@ class TimeSeries:
                 writer.writerow([CSV_FLOAT_FORMAT.format(t)] + [CSV_FLOAT_FORMAT.format(v) for v in row])
 
 
+def _finite_numbers(rows: list[list[str]], width: int) -> np.ndarray | None:
+    """The rows as numbers through NumPy, or None unless every row is ``width`` finite numbers."""
+    if any(len(row) != width for row in rows):
+        return None
+    try:
+        data = np.array(rows, dtype=float).reshape(len(rows), width)
+    except ValueError:
+        return None
+    return data if np.isfinite(data).all() else None
+
+
+def _numbers_cell_by_cell(rows: list[list[str]], header: list[str], where: str) -> np.ndarray:
+    """The rows as numbers, or an InputError naming the first row or cell that is not one."""
+    data = np.empty((len(rows), len(header)))
+    for i, row in enumerate(rows):
+        line = i + 2
+        if len(row) != len(header):
+            raise InputError(f"line {line} has {len(row)} cells, expected {len(header)}", path=where)
+        for j, cell in enumerate(row):
+            try:
+                value = float(cell)
+            except ValueError:
+                raise InputError(f"line {line}: '{cell.strip()}' is not a number", path=where, field=header[j]) from None
+            if not math.isfinite(value):
+                raise InputError(f"line {line}: {cell.strip()} is not a finite number", path=where, field=header[j])
+            data[i, j] = value
+    return data
+
+
 def read_csv(
     path: str | Path,
     unit: str,
@@ -131,25 +160,9 @@ def read_csv(
         if name in seen:
             raise InputError(f"column '{name}' appears twice", path=where)
         seen.add(name)
-    data = np.empty((len(rows) - 1, len(header)))
-    for i, row in enumerate(rows[1:]):
-        line = i + 2
-        if len(row) != len(header):
-            raise InputError(
-                f"line {line} has {len(row)} cells, expected {len(header)}", path=where
-            )
-        for j, cell in enumerate(row):
-            try:
-                value = float(cell)
-            except ValueError:
-                raise InputError(
-                    f"line {line}: '{cell.strip()}' is not a number", path=where, field=header[j]
-                ) from None
-            if not math.isfinite(value):
-                raise InputError(
-                    f"line {line}: {cell.strip()} is not a finite number", path=where, field=header[j]
-                )
-            data[i, j] = value
+    data = _finite_numbers(rows[1:], len(header))
+    if data is None:
+        data = _numbers_cell_by_cell(rows[1:], header, where)
     if data.shape[0] < min_samples:
         raise InputError(
             f"{data.shape[0]} samples, expected at least {min_samples}", path=where

@@ -159,7 +159,7 @@ def cmd_torques(args) -> int:
     kinematics = _read_kinematics(hand, args.kinematics, min_samples_for(args.derivatives))
     _check_angles(hand, kinematics.names, kinematics.values, args.kinematics)
     torques = inverse_dynamics(
-        hand, kinematics.time, kinematics, gravity=args.gravity, derivatives=args.derivatives, passive=passive,
+        hand, kinematics, gravity=args.gravity, derivatives=args.derivatives, passive=passive,
         pinch_force=_pinch_force(args.pinch_force, kinematics.time),
     )
     torques.write_csv(out)
@@ -263,7 +263,7 @@ def cmd_simulate(args) -> int:
             raise InputError("--initial-from gives the initial angles and velocities: leave out --q0 and --v0")
         q0, v0 = _initial_from(hand, args.initial_from, torques.time[0])
     result = simulate(
-        hand, torques.time, torques, q0, v0, gravity=args.gravity, integrator=integrator,
+        hand, torques, q0=q0, v0=v0, gravity=args.gravity, integrator=integrator,
         tolerance=args.tolerance, interpolation=args.interpolation, substeps=args.substeps, stride=args.stride,
         passive=_passive(hand, args.passive),
     )

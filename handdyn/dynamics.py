@@ -124,10 +124,21 @@ def _force_samples(force, n: int) -> np.ndarray:
     return forces
 
 
+def _series_and_time(time, values, what: str):
+    """(time, values) from a call that gives both, or a TimeSeries alone (which holds its time)."""
+    if values is None:
+        if not isinstance(time, TimeSeries):
+            raise InputError(f"give the {what} as a TimeSeries, or the sample times and the {what}")
+        return time.time, time
+    if isinstance(time, TimeSeries):
+        raise InputError(f"a TimeSeries holds its own time: give it alone as the {what} (q0, v0 by keyword)")
+    return time, values
+
+
 def inverse_dynamics(
     hand: Hand,
     time,
-    q,
+    q=None,
     *,
     gravity: bool | float = False,
     derivatives: str = "spline",
@@ -137,9 +148,12 @@ def inverse_dynamics(
 ) -> TimeSeries:
     """Joint torques that produce the joint-angle trajectory q(t).
 
+    ``inverse_dynamics(hand, angles)`` with a TimeSeries of angles, or
+    ``inverse_dynamics(hand, time, q)`` with arrays.
+
     Args:
         hand: The hand model.
-        time: Sample times in [s], shape (N,), strictly increasing.
+        time: Sample times in [s], shape (N,), strictly increasing (or the angles' TimeSeries).
         q: Joint angles in [rad]: an (N, nv) array, or a TimeSeries (absent joints stay at 0).
         gravity: Off (the paper), on (True, 9.81 m/s^2 along -z of the base), or a magnitude.
         derivatives: ``spline`` (quintic interpolating spline) or ``central`` differences.
@@ -152,6 +166,7 @@ def inverse_dynamics(
     Returns:
         Torques in [N m], one channel per joint of the hand.
     """
+    time, q = _series_and_time(time, q, "joint angles")
     time = np.asarray(time, dtype=float)
     q = _as_matrix(hand, q, "joint angles")
     _check_samples(time, q, "joint angles", min_samples_for(derivatives))
@@ -179,6 +194,7 @@ def inverse_dynamics(
 
 def passive_torques(hand: Hand, time, q, passive, derivatives: str = "spline") -> TimeSeries:
     """The passive joint torques [N m] along the trajectory q(t) (velocities as in inverse_dynamics)."""
+    time, q = _series_and_time(time, q, "joint angles")
     time = np.asarray(time, dtype=float)
     q = _as_matrix(hand, q, "joint angles")
     _check_samples(time, q, "joint angles", min_samples_for(derivatives))
@@ -577,7 +593,7 @@ def _initial(value, shape) -> np.ndarray:
 def simulate(
     hand: Hand,
     time,
-    tau,
+    tau=None,
     q0=None,
     v0=None,
     *,
@@ -595,9 +611,13 @@ def simulate(
 ) -> SimulationResult:
     """Forward dynamics: the motion that the joint torques tau(t) produce.
 
+    ``simulate(hand, torques, q0=..., v0=...)`` with a TimeSeries of torques, or
+    ``simulate(hand, time, tau, q0, v0)`` with arrays.
+
     Args:
         hand: The hand model.
-        time: Torque sample times in [s], strictly increasing; also the output times.
+        time: Torque sample times in [s], strictly increasing; also the output times (or the
+            torques' TimeSeries).
         tau: Torques in [N m]: an (N, nv) array or a TimeSeries (absent joints get no torque).
         q0: Initial angles in [rad] (default: q = 0, the initial pose).
         v0: Initial velocities in [rad/s] (default: rest).
@@ -622,6 +642,7 @@ def simulate(
         SimulationError: if the state stops being finite (names the joint and time), or ``auto``
             cannot meet the tolerance within ``max_steps``.
     """
+    time, tau = _series_and_time(time, tau, "torques")
     time = np.asarray(time, dtype=float)
     tau = _as_matrix(hand, tau, "torques")
     _check_samples(time, tau, "torques", 2)

@@ -56,9 +56,10 @@ def _opensim_name(name: str, torque: bool) -> str:
 def write_storage(path: str | Path, series: TimeSeries, name: str | None = None) -> Path:
     """Write angles (unit rad: written in degrees) as .mot, or torques (N m) as .sto."""
     path = Path(path)
-    torque = series.unit.replace("·", " ") == "N m"
-    if not torque and series.unit != "rad":
-        raise InputError(f"OpenSim storage files take angles in rad or torques in N m, not '{series.unit}'")
+    unit = series.unit if isinstance(series.unit, str) else "mixed units"
+    torque = unit.replace("·", " ") == "N m"
+    if not torque and unit != "rad":
+        raise InputError(f"OpenSim storage files take angles in rad or torques in N m, not '{unit}'")
     values = series.values if torque else np.degrees(series.values)
     columns = ["time"] + [_opensim_name(n, torque) for n in series.names]
     with atomic_output(path) as handle:

@@ -17,6 +17,7 @@ import numpy as np
 
 from handdyn.errors import InputError
 from handdyn.files import bounded_rows, check_input_size
+from handdyn.timeseries import TimeSeries
 
 #: Length unit names as files write them (case ignored) -> metres per unit.
 UNIT_SCALE = {
@@ -60,6 +61,10 @@ class Recording:
     rigid_bodies: dict[str, dict] = field(default_factory=dict)
     metadata: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+
+    def marker_series(self) -> TimeSeries:
+        """The marker trajectories as one :class:`TimeSeries` (channels ``<label>_x/_y/_z``, [m])."""
+        return TimeSeries.from_points(self.time, self.markers)
 
     @property
     def n_frames(self) -> int:

@@ -1,4 +1,7 @@
-"""Time series with their channel names and unit, and the time-series CSV format (design §3).
+"""Time series with their channel names and units, and the time-series CSV format (design §3).
+
+One signal type for the whole package: joint angles, velocities, torques, and marker
+trajectories (channels ``<marker>_x``, ``_y``, ``_z`` in [m], :meth:`TimeSeries.points`).
 
 The CSV format: a header row whose first column is ``time`` (in [s]) and whose other columns are
 channel names (joint names); one row per sample; comma-separated; no index column. Angles are in
@@ -29,13 +32,14 @@ class TimeSeries:
         time: Sample times in [s], shape (N,), strictly increasing.
         values: Samples, shape (N, len(names)).
         names: Channel names (joint names for angles and torques).
-        unit: Unit of every channel, e.g. ``"rad"``, ``"rad/s"``, ``"N m"``.
+        unit: The unit of every channel (``"rad"``, ``"rad/s"``, ``"N m"``, ``"m"``), or one
+            unit per channel (a state of angles and velocities, say): :attr:`units`.
     """
 
     time: np.ndarray
     values: np.ndarray
     names: tuple[str, ...]
-    unit: str
+    unit: str | tuple[str, ...]
 
     def __post_init__(self):
         time = np.asarray(self.time, dtype=float)
@@ -49,6 +53,36 @@ class TimeSeries:
         object.__setattr__(self, "time", time)
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "names", tuple(self.names))
+        if not isinstance(self.unit, str):
+            units = tuple(self.unit)
+            if len(units) != len(self.names):
+                raise ValueError(f"{len(units)} units for {len(self.names)} channels")
+            # One unit for all is kept as that unit, so that equal series compare equal.
+            object.__setattr__(self, "unit", units[0] if units and len(set(units)) == 1 else units)
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        """The unit of each channel, in the order of ``names``."""
+        return (self.unit,) * len(self.names) if isinstance(self.unit, str) else self.unit
+
+    def unit_of(self, name: str) -> str:
+        """The unit of one channel."""
+        if name not in self.names:
+            raise InputError(f"no channel '{name}': expected one of {', '.join(self.names)}")
+        return self.units[self.names.index(name)]
+
+    @classmethod
+    def from_points(cls, time, points: dict[str, np.ndarray]) -> TimeSeries:
+        """Marker trajectories (name -> positions (N, 3) in [m]) as one series, channels
+        ``<name>_x``, ``<name>_y``, ``<name>_z``."""
+        names = tuple(f"{name}_{axis}" for name in points for axis in "xyz")
+        values = np.column_stack([np.asarray(xyz, dtype=float) for xyz in points.values()]) if points else \
+            np.empty((np.size(time), 0))
+        return cls(time, values, names, "m")
+
+    def points(self, name: str) -> np.ndarray:
+        """The positions (N, 3) of the point ``name`` of a series made by :meth:`from_points`."""
+        return np.column_stack([self.column(f"{name}_{axis}") for axis in "xyz"])
 
     def __len__(self) -> int:
         return self.time.size

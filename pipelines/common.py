@@ -137,13 +137,11 @@ def run_dynamics(hand: Hand, expected: TimeSeries, dynamics: Dynamics, v0: np.nd
     and the paper's metrics. ``dynamics``: the [dynamics] table of a pipeline TOML."""
     seconds = {}
     start = clock.perf_counter()
-    torques = inverse_dynamics(
-        hand, expected.time, expected, gravity=dynamics.gravity, derivatives=dynamics.derivatives
-    )
+    torques = inverse_dynamics(hand, expected, gravity=dynamics.gravity, derivatives=dynamics.derivatives)
     seconds["inverse dynamics (RNEA)"] = clock.perf_counter() - start
     start = clock.perf_counter()
     simulation = simulate(
-        hand, torques.time, torques, expected.values[0], v0, gravity=dynamics.gravity,
+        hand, torques, q0=expected.values[0], v0=v0, gravity=dynamics.gravity,
         integrator=dynamics.integrator, interpolation=dynamics.interpolation, substeps=dynamics.substeps,
     )
     seconds["forward simulation (ABA)"] = clock.perf_counter() - start

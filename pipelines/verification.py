@@ -259,11 +259,11 @@ def run_on_motionview(default: Hand, motionview: Hand, config: VerificationConfi
     start = clock.perf_counter()
     if inertia == "own":  # the motionview model's own inverse dynamics, its 15 actuated joints
         own = TimeSeries(expected.time, expected.select(motionview.joint_names), motionview.joint_names, "rad")
-        full = inverse_dynamics(motionview, expected.time, own, gravity=dynamics.gravity,
+        full = inverse_dynamics(motionview, own, gravity=dynamics.gravity,
                                 derivatives=dynamics.derivatives)
         torques = TimeSeries(full.time, full.select(expected.names), expected.names, full.unit)
     else:
-        torques = inverse_dynamics(planar_torque_model(default, motionview, inertia), expected.time, expected,
+        torques = inverse_dynamics(planar_torque_model(default, motionview, inertia), expected,
                                    gravity=dynamics.gravity, derivatives=dynamics.derivatives)
     seconds["inverse dynamics (RNEA, planar equations)"] = clock.perf_counter() - start
     simulated = simulated or motionview
@@ -274,7 +274,7 @@ def run_on_motionview(default: Hand, motionview: Hand, config: VerificationConfi
     elif settings.start != "rest":
         raise InputError(f"unknown start '{settings.start}': expected rest or expected", field="motionview.start")
     start = clock.perf_counter()
-    simulation = simulate(simulated, torques.time, torques, np.zeros(simulated.nq), v0, gravity=dynamics.gravity,
+    simulation = simulate(simulated, torques, q0=np.zeros(simulated.nq), v0=v0, gravity=dynamics.gravity,
                           integrator=settings.integrator, interpolation=dynamics.interpolation)
     seconds["forward simulation (ABA, motionview)"] = clock.perf_counter() - start
     obtained = TimeSeries(simulation.q.time, simulation.q.select(expected.names), expected.names, "rad")

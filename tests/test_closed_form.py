@@ -192,3 +192,24 @@ def test_rnea_equals_the_printed_appendix_a_terms(hand, digit):
         assert without[1] == pytest.approx(appendix_tau2_no_gravity(q[cols], qd[cols], qdd[cols], *params), rel=1e-9)
         mass = pin.crba(hand.model, hand.model.createData(), q)
         assert np.allclose(mass[3 * k, cols], appendix_tau1_mass_row(q[cols], *params), rtol=1e-9, atol=0)
+
+
+def test_a_time_series_carries_its_time_and_units(hand):
+    """inverse_dynamics(hand, angles) and simulate(hand, torques) take the series alone (it holds
+    the time); the long forms give the same numbers; a series given with a time is refused."""
+    import handdyn
+    from handdyn.timeseries import TimeSeries
+
+    t = np.linspace(0.0, 1.0, 201)
+    angles = TimeSeries(t, np.outer(np.sin(np.pi * t) ** 2, hand.posture("lateral_pinch")), hand.joint_names, "rad")
+    short, long = handdyn.inverse_dynamics(hand, angles), handdyn.inverse_dynamics(hand, t, angles.values)
+    assert np.array_equal(short.values, long.values) and short.unit == "N m"
+    moved = handdyn.simulate(hand, short, q0=angles.values[0])
+    assert np.array_equal(moved.q.values, handdyn.simulate(hand, t, short.values, angles.values[0]).q.values)
+    assert np.abs(moved.q.values - angles.values).max() < 1e-4
+    with pytest.raises(handdyn.InputError, match="holds its own time"):
+        handdyn.simulate(hand, short, angles.values[0])  # q0 by position would be taken for the torques
+    state = TimeSeries(t, np.column_stack([moved.q.values[:, :1], moved.v.values[:, :1]]), ("q", "v"), ("rad", "rad/s"))
+    assert state.units == ("rad", "rad/s") and state.unit_of("v") == "rad/s"
+    markers = TimeSeries.from_points(t, {"IE": np.ones((t.size, 3))})
+    assert markers.names == ("IE_x", "IE_y", "IE_z") and markers.unit == "m" and markers.points("IE").shape == (201, 3)

@@ -190,53 +190,91 @@ class RecordingResult:
     def reason(self) -> str:
         return self.error if self.error is not None else "; ".join(self.findings)
 
+    def take_measurement(self, measurement: Measurement, accept_implausible: bool) -> None:
+        self.measurement, self.side, self.findings = measurement, measurement.side, measurement.findings
+        self.smoothing, self.smoothing_rms_rad, self.notes = (measurement.smoothing, measurement.smoothing_rms_rad,
+                                                              measurement.notes)
+        if "thumb_tmc" in measurement.raw.names:
+            self.tmc_measured_rad = float(np.median(measurement.raw.column("thumb_tmc")[-10:]))
+        self.angles, self.accepted = measurement.angles, accept_implausible
+
+    def take_ik(self, ik: IKAngles) -> None:
+        self.angles, self.plane_angles = ik.angles, ik.plane_angles
+        self.ik_rms_error_m, self.method_difference_deg = ik.rms_error_m, ik.difference_deg
+
+    def take_run(self, run: DynamicsRun) -> None:
+        self.run, self.metrics = run, run.metrics
+        self.tmc_pinch_rad = float(run.simulation.q.column("thumb_tmc")[-1])
+
+    def take_scaled(self, scaled: ScaledRun) -> None:
+        self.subject_urdf, self.scale_ratios = scaled.urdf, scaled.ratios
+        self.scaled_run, self.scaled_metrics = scaled.run, scaled.run.metrics
+
+
+@dataclass(frozen=True)
+class IKAngles:
+    """The IK method's step: its smoothed joint angles, the plane method's beside them, and how
+    far the two and the fit are apart."""
+
+    angles: TimeSeries
+    plane_angles: TimeSeries
+    rms_error_m: float
+    difference_deg: dict[str, float]
+
+
+def ik_angles(hand: Hand, recording: Recording, mapping: dict | None, processing, plane: TimeSeries) -> IKAngles:
+    """Raw markers -> IK angles -> the paper's smoothing spline, as the plane method does."""
+    ik = ik_from_recording(hand, recording, mapping, None, smoothing_p=None)
+    time = ik.angles.time
+    smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), processing.smoothing_p,
+                             normalize=processing.normalize_abscissa)(time)
+    angles = TimeSeries(time, smooth, MEASURED_JOINTS, "rad")
+    difference = {joint: float(np.degrees(np.sqrt(np.mean((angles.column(joint) - plane.column(joint)) ** 2))))
+                  for joint in MEASURED_JOINTS}
+    return IKAngles(angles, plane, float(np.median(ik.rms_error)), difference)
+
+
+@dataclass(frozen=True)
+class ScaledRun:
+    """The scaled mode's step: the subject's own model (its URDF text and scale ratios) driven by
+    the raw angles."""
+
+    urdf: str
+    ratios: dict
+    run: DynamicsRun
+
+
+def scaled_run(recording: Recording, mapping: dict | None, angles: TimeSeries, dynamics) -> ScaledRun:
+    urdf, ratios = subject_urdf(recording, mapping)
+    subject = hand_from_urdf(urdf, f"{recording.path.name}: the subject's scaled model")
+    raw = raw_expected(subject, angles)
+    return ScaledRun(urdf, ratios, run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics)))
+
 
 def validate_recording(hand: Hand, path: Path, config: ValidationConfig, mapping: dict | None) -> RecordingResult:
-    """Run the whole validation of one recording in memory (nothing written)."""
+    """The paper's validation of one recording, in memory (nothing written): read -> markers ->
+    angles -> smoothing (:func:`measure_file`) -> normalisation -> dynamics -> metrics; the IK
+    method and the scaled model are optional steps with results of their own."""
     processing, dynamics = config.processing, config.dynamics
     result = RecordingResult(path.stem, path)
     start = clock.perf_counter()
-    method = processing.method
-    if method not in METHODS:
-        result.error = f"unknown method '{method}': expected one of {', '.join(METHODS)}"
+    if processing.method not in METHODS:
+        result.error = f"unknown method '{processing.method}': expected one of {', '.join(METHODS)}"
         return result
     try:
-        recording = read_recording(path)  # read once: the IK, the scaling and the export take the data
-        result.recording = recording
+        recording = result.recording = read_recording(path)  # read once: the IK, scaling and export take it
         measurement = measure_file(recording, config, mapping)
-        result.measurement, result.side, result.findings = measurement, measurement.side, measurement.findings
-        result.smoothing, result.smoothing_rms_rad = measurement.smoothing, measurement.smoothing_rms_rad
-        result.notes = measurement.notes
-        if "thumb_tmc" in measurement.raw.names:
-            result.tmc_measured_rad = float(np.median(measurement.raw.column("thumb_tmc")[-10:]))
-        result.angles = measurement.angles
-        result.accepted = processing.accept_implausible
-        if result.findings and not result.accepted:
-            result.seconds = clock.perf_counter() - start
-            return result
-        if method == "ik":
-            # Raw markers -> IK angles -> the paper's smoothing spline, as the plane method does.
-            ik = ik_from_recording(hand, recording, mapping, None, smoothing_p=None)
-            time = ik.angles.time
-            smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), processing.smoothing_p,
-                                     normalize=processing.normalize_abscissa)(time)
-            result.plane_angles = result.angles
-            result.angles = TimeSeries(time, smooth, MEASURED_JOINTS, "rad")
-            result.ik_rms_error_m = float(np.median(ik.rms_error))
-            result.method_difference_deg = {
-                joint: float(np.degrees(np.sqrt(np.mean((result.angles.column(joint) - result.plane_angles.column(joint)) ** 2))))
-                for joint in MEASURED_JOINTS
-            }
-        expected = expected_from_angles(hand, result.angles, processing.from_posture, processing.to_posture)
-        result.run = run_dynamics(hand, expected, dynamics, v0=initial_velocity(expected, dynamics))
-        result.metrics = result.run.metrics
-        if processing.scaled:
-            result.subject_urdf, result.scale_ratios = subject_urdf(recording, mapping)
-            subject = hand_from_urdf(result.subject_urdf, f"{path.name}: the subject's scaled model")
-            raw = raw_expected(subject, result.angles)
-            result.scaled_run = run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics))
-            result.scaled_metrics = result.scaled_run.metrics
-        result.tmc_pinch_rad = float(result.run.simulation.q.column("thumb_tmc")[-1])
+        result.take_measurement(measurement, processing.accept_implausible)
+        if result.ok:
+            angles = measurement.angles
+            if processing.method == "ik":
+                ik = ik_angles(hand, recording, mapping, processing, angles)
+                result.take_ik(ik)
+                angles = ik.angles
+            expected = expected_from_angles(hand, angles, processing.from_posture, processing.to_posture)
+            result.take_run(run_dynamics(hand, expected, dynamics, v0=initial_velocity(expected, dynamics)))
+            if processing.scaled:
+                result.take_scaled(scaled_run(recording, mapping, angles, dynamics))
     except HanddynError as error:
         result.error = str(error)
     result.seconds = clock.perf_counter() - start

@@ -9,10 +9,14 @@
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/string.h>
 
+#include <sys/mman.h>
+
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <new>
 #include <string>
 #include <initializer_list>
 #include <thread>
@@ -51,10 +55,22 @@ void split_over_threads(size_t items, size_t threads, Work work) {
   for (auto& thread : pool) thread.join();
 }
 
-// An owning NumPy array over a buffer made with new[].
+// A buffer of ``count`` doubles for an output array. Large ones are aligned to 2 MB and marked
+// for transparent huge pages, as NumPy does for its own arrays: a fresh 50 MB output otherwise
+// costs a page fault per 4 kB, which took longer than the dense output's arithmetic.
+double* allocate(size_t count) {
+  constexpr size_t huge = size_t{2} << 20;
+  const size_t bytes = std::max<size_t>(count, 1) * sizeof(double);
+  void* data = bytes < 2 * huge ? std::malloc(bytes) : std::aligned_alloc(huge, (bytes + huge - 1) / huge * huge);
+  if (data == nullptr) throw std::bad_alloc();  // NumPy's MemoryError on the Python side
+  if (bytes >= 2 * huge) madvise(data, bytes, MADV_HUGEPAGE);
+  return static_cast<double*>(data);
+}
+
+// An owning NumPy array over a buffer from allocate().
 template <typename Array>
 Array owned(double* data, std::initializer_list<size_t> shape) {
-  nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  nb::capsule owner(data, [](void* p) noexcept { std::free(p); });
   return Array(data, shape, owner);
 }
 
@@ -83,8 +99,8 @@ nb::tuple dense_output(Input1 knots, Input3 q, Input3 v, Input3 a, Input1 times,
       a.shape(1) != batch || v.shape(2) != nv || a.shape(2) != nv)
     throw std::invalid_argument("handdyn_native.dense_output: inconsistent array shapes");
   const size_t width = batch * nv;
-  double* q_out = new double[n * width];
-  double* v_out = new double[n * width];
+  double* q_out = allocate(n * width);
+  double* v_out = allocate(n * width);
   {
     nb::gil_scoped_release release;
     const double* x = knots.data();
@@ -126,7 +142,7 @@ nb::tuple dense_output(Input1 knots, Input3 q, Input3 v, Input3 a, Input1 times,
 Output1 akima_largest(Input1 x, Strided3 y, int threads) {
   const size_t n = x.shape(0), batch = y.shape(1), nv = y.shape(2);
   if (n < 3 || y.shape(0) != n) throw std::invalid_argument("handdyn_native.akima_largest: expected y (N >= 3, B, nv)");
-  double* out = new double[batch];
+  double* out = allocate(batch);
   {
     nb::gil_scoped_release release;
     const double* xs = x.data();
@@ -170,7 +186,7 @@ Output3 interpolate(Input1 x, Strided3 y, Input1 xq, Input1 largest, bool akima,
   const size_t n = x.shape(0), batch = y.shape(1), nv = y.shape(2), count = xq.shape(0);
   if (n < 2 || y.shape(0) != n || (akima && (n < 3 || largest.shape(0) != batch)))
     throw std::invalid_argument("handdyn_native.interpolate: expected y (N, B, nv), N >= 3 for akima, largest (B)");
-  double* out = new double[count * batch * nv];
+  double* out = allocate(count * batch * nv);
   {
     nb::gil_scoped_release release;
     const double* xs = x.data();
@@ -290,8 +306,8 @@ nb::tuple spline_derivatives(Input1 x, Input2 y) {
   constexpr int k = spline::kDegree;
   const size_t n = x.shape(0), columns = y.shape(1);
   if (n < k + 1 || y.shape(0) != n) throw std::invalid_argument("handdyn_native.spline_derivatives: expected y (N >= 6, C)");
-  double* v = new double[n * columns];
-  double* acc = new double[n * columns];
+  double* v = allocate(n * columns);
+  double* acc = allocate(n * columns);
   {
     nb::gil_scoped_release release;
     const double* xs = x.data();
@@ -391,7 +407,7 @@ class Engine {
     const size_t n = q.shape(0), nv = static_cast<size_t>(nv_);
     if (q.shape(1) != nv || v.shape(0) != n || v.shape(1) != nv || a.shape(0) != n || a.shape(1) != nv)
       throw std::invalid_argument("handdyn_native.rnea: q, v and a must all be (N, nv)");
-    double* tau = new double[n * nv];
+    double* tau = allocate(n * nv);
     {
       nb::gil_scoped_release release;
       split_over_threads(n, std::max(1, threads), [&](size_t begin, size_t end) {
@@ -415,9 +431,9 @@ class Engine {
         v0.shape(0) != batch || v0.shape(1) != nv)
       throw std::invalid_argument("handdyn_native.rk4: inconsistent array shapes");
     const size_t size = knots * batch * nv;
-    double* q = new double[size];
-    double* v = new double[size];
-    double* a = new double[size];
+    double* q = allocate(size);
+    double* v = allocate(size);
+    double* a = allocate(size);
     {
       nb::gil_scoped_release release;
       split_over_threads(batch, std::max(1, threads), [&](size_t begin, size_t end) {

@@ -108,38 +108,20 @@ def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title:
     return fig
 
 
-def _torque_panels(count: int):
-    fig = Figure(figsize=(5.5 * count, 3.4))
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.15, top=0.83, wspace=0.22)
-    panels = []
-    for k in range(count):
-        ax = fig.add_subplot(1, count, k + 1)
-        lines = [ax.plot([], [], color=colour, label=" ")[0] for colour in JOINT_COLOURS]
-        _decorate(ax, "", "time [s]", "torque [N mm]", legend_size=8)
-        panels.append((ax, lines))
-    return fig, panels
-
-
-_REUSED_TORQUES: dict[int, tuple] = {}
-
-
-def save_torques_figure(path: str | Path, torques: TimeSeries, digits: dict[str, tuple[str, ...]], title: str) -> None:
-    """The joint torques of each digit over time (N mm, a panel per digit) saved as a PNG, in one
-    reused figure per panel count as :func:`save_joints_figure`."""
-    count = len(digits)
-    if count not in _REUSED_TORQUES:
-        _REUSED_TORQUES[count] = _torque_panels(count)
-    fig, panels = _REUSED_TORQUES[count]
+def plot_cohort_torques(torques: dict[str, TimeSeries], joints: tuple[str, ...], title: str) -> Figure:
+    """One panel per joint, one line per recording: torques in N mm against the time from each
+    recording's start."""
+    columns = 3
+    rows = (len(joints) + columns - 1) // columns
+    fig = Figure(figsize=(12, 2.9 * rows + 0.6), layout="constrained")
     fig.suptitle(title)
-    for (ax, lines), (digit, joints) in zip(panels, digits.items()):
-        for line, joint in zip(lines, joints):
-            line.set_data(torques.time, 1e3 * torques.column(joint))
-            line.set_label(joint)
-        ax.set_title(digit)
-        ax.legend(fontsize=8)
-        ax.relim()
-        ax.autoscale_view()
-    save_figure(fig, path)
+    axes = [fig.add_subplot(rows, columns, k + 1) for k in range(len(joints))]
+    for ax, joint in zip(axes, joints):
+        for name, series in torques.items():
+            if joint in series.names:
+                ax.plot(series.time - series.time[0], 1e3 * series.column(joint), lw=1, label=name)
+        _decorate(ax, joint, "time from the start [s]", "torque [N mm]", legend_size=6)
+    return fig
 
 
 def plot_torque_against_force(forces: np.ndarray, torques: np.ndarray, hand, title: str) -> Figure:

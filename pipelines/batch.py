@@ -83,7 +83,7 @@ def _worker_hand(urdf: tuple[str | None, str]) -> Hand:
 
 
 OUTPUT_FILES = ("angles.csv", "raw_angles.csv", "fills.csv", "checks.csv", "expected.csv", "torques.csv",
-                "simulated.csv", "metrics.csv", "index.png", "thumb.png", "torques.png", "animation.html")
+                "simulated.csv", "metrics.csv", "index.png", "thumb.png", "animation.html")
 
 
 def _sha256(path: Path) -> str:

@@ -30,7 +30,7 @@ from handdyn.measure import Measurement, Smoothing, measure
 from handdyn.pipelines.common import DynamicsRun, run_dynamics, write_dynamics_files
 from handdyn.pipelines.config import ValidationConfig, ValidationDynamics, load_validation_config
 from handdyn.plausibility import Limits
-from handdyn.plots import save_joints_figure, save_torques_figure
+from handdyn.plots import save_joints_figure
 from handdyn.protocols import load_protocol
 from handdyn.recordings import Recording, as_recording, read_recording
 from handdyn.scaling import subject_urdf
@@ -295,8 +295,6 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
             folder / f"{digit}.png", run.expected, run.simulation.q, hand.digits[digit],
             f"{result.name}, {digit}: expected vs obtained (cf. the paper's Fig. {13 if digit == 'index' else 14})",
         )
-    save_torques_figure(folder / "torques.png", run.torques, {d: hand.digits[d] for d in ("thumb", "index")},
-                        f"{result.name}: RNEA joint torques of the thumb and index")
     animation_html(hand, run.expected.time, run.expected, folder / "animation.html", overlay=run.simulation.q,
                    title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
     if result.plane_angles is not None:

@@ -72,6 +72,24 @@ def _described_as_synthetic(data_dir: Path) -> bool:
         return False
 
 
+#: The recordings drawn in the cohort's torque figure (more lines would only be a blur).
+TORQUE_FIGURE_RECORDINGS = 50
+
+
+def _cohort_torques(ok: list[RecordingResult], out: Path) -> dict:
+    """Each finished recording's torques as written (resumed ones too), and the figure of them,
+    ``torques.png`` in ``out``; nothing when no recording finished."""
+    from handdyn.plots import plot_cohort_torques, save_figure
+    from handdyn.timeseries import read_csv
+
+    torques = {r.name: read_csv(out / r.name / "torques.csv", "N m") for r in ok[:TORQUE_FIGURE_RECORDINGS]
+               if (out / r.name / "torques.csv").is_file()}
+    if torques:
+        save_figure(plot_cohort_torques(torques, MEASURED_JOINTS, "RNEA joint torques, thumb and index"),
+                    out / "torques.png")
+    return torques
+
+
 def write_folder_report(results: list[RecordingResult], config: ValidationConfig, path: Path,
                         data_dir: Path | None = None) -> None:
     ok = [r for r in results if r.ok]
@@ -86,6 +104,7 @@ def write_folder_report(results: list[RecordingResult], config: ValidationConfig
     rs = [m.r for m in measured]
     diffs = [m.endpoint_difference_percent for m in measured]
     sections = []
+    torques = _cohort_torques(ok, path.parent)
     if measured:
         sections.append(("Table 3: expected vs obtained (thumb and index joints)", [
             table(
@@ -175,6 +194,13 @@ def write_folder_report(results: list[RecordingResult], config: ValidationConfig
             [r.name, f"{r.tmc_measured_rad:.4f}", "yes" if _within(r.tmc_measured_rad, barroso) else "no",
              "yes" if _within(r.tmc_measured_rad, leon) else "no"] for r in results if np.isfinite(r.tmc_measured_rad)]),
     ]))
+    if torques:
+        sections.append(("Joint torques", [
+            image("torques.png", "RNEA joint torques of the thumb and index, every recording"),
+            paragraph(f"RNEA torques of the thumb and index joints (N mm) over time from each recording's start, "
+                      f"{'the first ' + str(len(torques)) + ' of ' + str(len(ok)) if len(torques) < len(ok) else 'every'}"
+                      " recording that ran (each recording's torques.csv, in N m)."),
+        ]))
     failed = [r for r in results if not r.ok]
     if failed:
         sections.append(("Recordings that failed or are implausible", [
@@ -182,7 +208,6 @@ def write_folder_report(results: list[RecordingResult], config: ValidationConfig
     for r in ok:
         sections.append((f"{r.name}", [
             image(f"{r.name}/index.png", f"{r.name} index"), image(f"{r.name}/thumb.png", f"{r.name} thumb"),
-            image(f"{r.name}/torques.png", f"{r.name} torques"),
             link(f"{r.name}/animation.html", "3D animation: expected (opaque) and simulated (translucent) hands"),
         ] + ([image(f"{r.name}/methods.png", f"{r.name} methods")] if r.method_difference_deg else [])))
     sections.append(("About these results", [paragraph(

@@ -48,6 +48,7 @@ def test_validate_the_sample_data(tmp_path):
         assert r["tmc_in_leon_range"] == "True"
     report = (out / "report.html").read_text()
     assert 'src="./subject3/thumb.png"' in report and "0.9647" in report and "1.342" in report
+    assert 'src="./torques.png"' in report and (out / "torques.png").stat().st_size > 10_000  # the cohort's torques
     import handdyn
 
     # What ran: the version, the date, the input folder, the parameters; the synthetic note for data/.

@@ -167,7 +167,7 @@ def cmd_torques(args) -> int:
     print(f"wrote {out}: {len(torques)} samples x {len(torques.names)} {what} [N m]; to simulate the motion back, "
           f"start in its state: handdyn simulate {out} --initial-from {args.kinematics} --out SIMULATED.csv")
     if passive is not None and passive_out is not None:
-        passive_torques(hand, kinematics.time, kinematics, passive, args.derivatives).write_csv(passive_out)
+        passive_torques(hand, kinematics, passive=passive, derivatives=args.derivatives).write_csv(passive_out)
         print(f"wrote {passive_out}: the passive joint torques [N m]")
     return 0
 
@@ -476,7 +476,7 @@ def cmd_ik(args) -> int:
 
         viewer = HandViewer(load_hand(subject_out[0]) if result.calibration is not None else hand)
         assert result.fitted_markers is not None and result.solver is not None  # kept by every IK run
-        viewer.animate(angles.time, angles, markers=markers_in_palm(result, result.fitted_markers, result.solver))
+        viewer.animate(angles, markers=markers_in_palm(result, result.fitted_markers, result.solver))
         viewer.save_html(html_out, title=f"handdyn ik, {Path(args.recording).name}: measured (red) and model (green) markers")
         print(f"wrote {html_out}: the fitted hand with measured (red) and model (green) markers and their residuals")
     if result.calibration is not None:
@@ -546,7 +546,7 @@ def cmd_view(args) -> int:
             viewer.show_posture(hand.posture(args.posture))
             what = f"posture {args.posture}"
         else:
-            frames = viewer.animate(trajectory.time, trajectory, overlay=overlay, fps=args.fps)
+            frames = viewer.animate(trajectory, overlay=overlay, fps=args.fps)
             what = f"{frames} frames over {trajectory.time[-1] - trajectory.time[0]:.2f} s"
         if out is not None:
             viewer.save_html(out, title=f"handdyn: {what}")

@@ -192,8 +192,11 @@ def inverse_dynamics(
     return TimeSeries(time, tau, hand.joint_names, "N m")
 
 
-def passive_torques(hand: Hand, time, q, passive, derivatives: str = "spline") -> TimeSeries:
-    """The passive joint torques [N m] along the trajectory q(t) (velocities as in inverse_dynamics)."""
+def passive_torques(hand: Hand, time, q=None, passive=None, derivatives: str = "spline") -> TimeSeries:
+    """The passive joint torques [N m] along the trajectory q(t) (velocities as in inverse_dynamics):
+    ``passive_torques(hand, angles, passive=p)`` with a TimeSeries, or ``(hand, time, q, p)``."""
+    if passive is None:
+        raise InputError("passive_torques needs the passive elements (handdyn.passive.load_passive)")
     time, q = _series_and_time(time, q, "joint angles")
     time = np.asarray(time, dtype=float)
     q = _as_matrix(hand, q, "joint angles")

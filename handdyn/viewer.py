@@ -398,14 +398,19 @@ class HandViewer:
                                                          np.ones_like(length)]).tolist())}, fps=fps)
         return clips
 
-    def animate(self, time, q, overlay=None, fps: float = DEFAULT_FPS, loop: bool = True, markers=None) -> int:
+    def animate(self, time, q=None, overlay=None, fps: float = DEFAULT_FPS, loop: bool = True, markers=None) -> int:
         """Play the trajectory q(t) (and an ``overlay`` trajectory on a translucent hand).
 
-        ``q`` and ``overlay``: (N, nq) arrays in [rad] or TimeSeries (absent joints at 0), at the
-        times ``time`` [s]. The motion is resampled at ``fps`` frames per second of real time.
+        ``animate(angles)`` with a TimeSeries, or ``animate(time, q)`` with arrays. ``q`` and
+        ``overlay``: (N, nq) arrays in [rad] or TimeSeries (absent joints at 0), at the times
+        ``time`` [s]. The motion is resampled at ``fps`` frames per second of real time.
         ``markers``: name -> (measured, model) positions (N, 3) [m] in the palm frame, drawn as
         spheres with their residual between them. Returns the number of animation frames.
         """
+        if q is None:
+            if not isinstance(time, TimeSeries):
+                raise InputError("give the trajectory as a TimeSeries, or its times and angles")
+            time, q = time.time, time
         time = np.asarray(time, dtype=float)
         tracks = {"hand": self._as_matrix(q)}
         if overlay is not None:
@@ -476,9 +481,10 @@ class HandViewer:
             process.wait()
 
 
-def animation_html(hand: Hand, time, q, path: str | Path, overlay=None, title: str = "handdyn") -> Path:
-    """Write an offline HTML animation of q(t) (with an optional translucent overlay)."""
+def animation_html(hand: Hand, motion: TimeSeries, path: str | Path, overlay=None, title: str = "handdyn") -> Path:
+    """Write an offline HTML animation of the joint angles ``motion`` (with an optional
+    translucent overlay)."""
     viewer = HandViewer(hand)
-    viewer.animate(time, q, overlay=overlay)
+    viewer.animate(motion, overlay=overlay)
     return viewer.save_html(path, title)
 

@@ -295,7 +295,7 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
             folder / f"{digit}.png", run.expected, run.simulation.q, hand.digits[digit],
             f"{result.name}, {digit}: expected vs obtained (cf. the paper's Fig. {13 if digit == 'index' else 14})",
         )
-    animation_html(hand, run.expected.time, run.expected, folder / "animation.html", overlay=run.simulation.q,
+    animation_html(hand, run.expected, folder / "animation.html", overlay=run.simulation.q,
                    title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
     if result.plane_angles is not None:
         for_file(result.plane_angles).write_csv(folder / "plane_angles.csv")

@@ -146,7 +146,7 @@ def write_outputs(result: DynamicsRun, hand: Hand, config: VerificationConfig, o
     )
     save_figure(plot_torques(result.torques, hand.digits, "RNEA joint torques of the verification"),
                 out / "torques.png")
-    animation_html(hand, result.expected.time, result.expected, out / "animation.html",
+    animation_html(hand, result.expected, out / "animation.html",
                    overlay=result.simulation.q, title="handdyn verification: expected (solid) vs simulated (translucent)")
     paper = config.paper.table2
     diffs = [m.endpoint_difference_percent for m in result.metrics]

@@ -48,7 +48,7 @@ def test_offline_animation_of_the_verification_motion(hand, tmp_path):
 
     expected = expected_kinematics(hand, load_config().kinematics)
     viewer = HandViewer(hand)
-    frames = viewer.animate(expected.time, expected)
+    frames = viewer.animate(expected)
     # The default reading's 4600 samples at 10.37 / 4299 s: 11.09 s at 30 frames per second.
     assert frames == int(4599 * 10.37 / 4299 * 30) + 1 == 333
     page = viewer.save_html(tmp_path / "verification.html")

@@ -87,6 +87,8 @@ def _cohort_torques(ok: list[RecordingResult], out: Path) -> dict:
     if torques:
         save_figure(plot_cohort_torques(torques, MEASURED_JOINTS, "RNEA joint torques, thumb and index"),
                     out / "torques.png")
+    else:  # no recording ran: a figure left by an earlier run would not be this run's
+        (out / "torques.png").unlink(missing_ok=True)
     return torques
 
 

@@ -1,16 +1,29 @@
-"""The command line: round trips, and bad input ends in one line, exit code 2, no output file."""
+"""The command line: round trips, and bad input ends in one line, exit code 2, no output file.
+In-process (only the exit code and the output matter), but for the entry points themselves."""
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from paper_values import JOINTS
 
+from handdyn.cli import main
 
-def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "handdyn", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+def run(*args):
+    """``handdyn ARGS`` in this process: its exit code and what it printed."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as stop:  # argparse's --help and usage errors
+            code = stop.code if isinstance(stop.code, int) else 2
+    return SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def write_kinematics(path, n=300, joints=JOINTS):

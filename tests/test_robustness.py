@@ -81,9 +81,13 @@ def test_a_killed_run_leaves_whole_files_and_resumes_to_the_same_results(hand, t
         [sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(out), "--jobs", "1"],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True,
     )
-    for _ in range(3):  # let three recordings finish, then kill in the middle of the fourth
+    for _ in range(3):  # let three recordings finish, then kill in the middle of the fourth:
         assert "ok in" in process.stdout.readline()
-    time.sleep(0.3)
+    started = out / "take03" / "angles.csv"  # its first output written, its manifest (the last) not yet
+    deadline = time.monotonic() + 60
+    while not started.exists() and time.monotonic() < deadline:
+        time.sleep(0.002)
+    assert started.exists()
     os.killpg(process.pid, signal.SIGKILL)
     process.wait()
     assert out.is_dir() and not (out / "summary.csv").exists()

@@ -177,7 +177,7 @@ def load_hand(urdf: str | Path | None = None) -> Hand:
 
     Returns:
         A :class:`Hand`; ``hand.model`` is the Pinocchio model (built with
-        ``pinocchio.buildModelsFromUrdf``).
+        ``pinocchio.buildModelFromXML`` from the file's text, which it keeps as ``urdf_text``).
     """
     if urdf is None or str(urdf) in MODELS:
         path = default_urdf_path(MODELS[str(urdf or "default")])

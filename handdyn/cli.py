@@ -69,11 +69,14 @@ def _check_angles(hand, names, values: np.ndarray, where: str) -> None:
 
 
 def _read_kinematics(hand, path, min_samples: int):
-    """A joint-angle CSV in the model's coordinates (a marker angle named apart is refused, saying why)."""
+    """A joint-angle CSV in the model's coordinates, in rad: a marker angle named apart, and angles
+    that look like degrees, are refused, saying why."""
     from handdyn.marker_angles import MARKER_TMC_COLUMN, MARKER_TMC_HINT
     from handdyn.timeseries import read_csv
 
-    return read_csv(path, "rad", hand.joint_names, min_samples, hints={MARKER_TMC_COLUMN: MARKER_TMC_HINT})
+    kinematics = read_csv(path, "rad", hand.joint_names, min_samples, hints={MARKER_TMC_COLUMN: MARKER_TMC_HINT})
+    _check_angles(hand, kinematics.names, kinematics.values, path)
+    return kinematics
 
 
 def _check_torques(hand, series, where: str) -> None:
@@ -157,7 +160,6 @@ def cmd_torques(args) -> int:
         passive_out = check_writable(args.passive_out or default_passive, args.force)
         check_not_input(passive_out, [args.kinematics, out])
     kinematics = _read_kinematics(hand, args.kinematics, min_samples_for(args.derivatives))
-    _check_angles(hand, kinematics.names, kinematics.values, args.kinematics)
     torques = inverse_dynamics(
         hand, kinematics, gravity=args.gravity, derivatives=args.derivatives, passive=passive,
         pinch_force=_pinch_force(args.pinch_force, kinematics.time),
@@ -236,7 +238,6 @@ def _initial_from(hand, path: str, start: float):
     from handdyn.dynamics import joint_derivatives
 
     kinematics = _read_kinematics(hand, path, min_samples_for("spline"))
-    _check_angles(hand, kinematics.names, kinematics.values, path)
     if abs(kinematics.time[0] - start) > 1e-9 * max(1.0, abs(start)):
         raise InputError(f"starts at t = {kinematics.time[0]:g} s, the torques at t = {start:g} s: give the kinematics "
                          "the torques were computed from", path=path)
@@ -523,7 +524,6 @@ def cmd_view(args) -> int:
     trajectory = overlay = None
     if args.trajectory is not None:
         trajectory = _read_kinematics(hand, args.trajectory, 2)
-        _check_angles(hand, trajectory.names, trajectory.values, args.trajectory)
     elif args.posture is None:
         from handdyn.pipelines.verification import expected_kinematics, load_config
 
@@ -532,7 +532,6 @@ def cmd_view(args) -> int:
         if trajectory is None:
             raise InputError("--overlay needs a trajectory to overlay")
         overlay = _read_kinematics(hand, args.overlay, 2)
-        _check_angles(hand, overlay.names, overlay.values, args.overlay)
         if not np.allclose(overlay.time, trajectory.time):
             overlay = _resample(overlay, trajectory.time)
     from handdyn.meshcat_server import LOOPBACK
@@ -838,25 +837,20 @@ def build_parser() -> argparse.ArgumentParser:
 FILE_INPUTS = ("kinematics", "torques", "recording", "trajectory", "overlay", "calibration", "markers", "config",
                "urdf", "initial_from")
 FOLDER_INPUTS = ("data_dir",)
+#: Per kind of input: its argument names, the wrong kind of path, and what each fault says.
+_INPUT_KINDS = ((FILE_INPUTS, Path.is_dir, "is a folder, expected a file", "no such file"),
+                (FOLDER_INPUTS, Path.is_file, "is a file, expected a folder of recordings", "no such folder"))
 
 
 def _check_inputs(args) -> None:
-    for name in FILE_INPUTS:
-        value = getattr(args, name, None)
-        if isinstance(value, str) and value:
-            path = Path(value)
-            if path.is_dir():
-                raise InputError("is a folder, expected a file", path=value)
-            if not path.exists():
-                raise InputError("no such file", path=value)
-    for name in FOLDER_INPUTS:
-        value = getattr(args, name, None)
-        if isinstance(value, str) and value:
-            path = Path(value)
-            if path.is_file():
-                raise InputError("is a file, expected a folder of recordings", path=value)
-            if not path.exists():
-                raise InputError("no such folder", path=value)
+    for names, wrong_kind, wrong, missing in _INPUT_KINDS:
+        for name in names:
+            value = getattr(args, name, None)
+            if isinstance(value, str) and value:
+                if wrong_kind(Path(value)):
+                    raise InputError(wrong, path=value)
+                if not Path(value).exists():
+                    raise InputError(missing, path=value)
 
 
 def _joined_negative_values(argv: list[str]) -> list[str]:

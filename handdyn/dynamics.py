@@ -186,9 +186,10 @@ def inverse_dynamics(
             tau[k] = pin.rnea(model, data, q[k], v[k], a[k], pinch_fext(hand, data, forces[k], contact))
     if passive is not None:
         tau = tau - passive.torque(q, v)
-    if not np.isfinite(tau.sum()):  # (a sum that only overflows finds no culprit below)
-        for i, j in np.argwhere(~np.isfinite(tau))[:1]:
-            raise InputError(f"torque of {hand.joint_names[j]} is not finite at t = {time[i]:g} s (angles too large?)")
+    bad = np.argwhere(~np.isfinite(tau)) if not np.isfinite(tau.sum()) else np.empty((0, 2), dtype=int)
+    if bad.size:  # (a sum that only overflows finds no culprit)
+        i, j = bad[0]
+        raise InputError(f"torque of {hand.joint_names[j]} is not finite at t = {time[i]:g} s (angles too large?)")
     return TimeSeries(time, tau, hand.joint_names, "N m")
 
 

@@ -102,17 +102,13 @@ def _sealed(record: dict) -> str:
 def _fingerprint(path: Path, config: ValidationConfig, mapping: dict | None, urdf_text: str = "") -> dict:
     """What a recording's results depend on: the input's bytes, the parameters, the model's URDF,
     the version."""
-    from importlib.metadata import PackageNotFoundError, version
+    from handdyn import __version__
 
-    try:
-        handdyn_version = version("handdyn")
-    except PackageNotFoundError:
-        handdyn_version = "unknown"
     return {
-        "input_sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "input_sha256": _sha256(path),
         "config_sha256": hashlib.sha256(json.dumps([as_dict(config), mapping], sort_keys=True).encode()).hexdigest(),
         "model_sha256": hashlib.sha256(urdf_text.encode()).hexdigest() if urdf_text else "",
-        "handdyn": handdyn_version,
+        "handdyn": __version__,
     }
 
 

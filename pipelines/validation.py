@@ -38,7 +38,6 @@ from handdyn.signals import SmoothingSpline, normalise_to_range
 from handdyn.timeseries import TimeSeries
 from handdyn.viewer import animation_html
 
-CONFIG_NAME = "validation.toml"
 #: The fingers the paper drives with the index finger's normalised kinematics.
 FOLLOWING_FINGERS = ("middle", "ring", "small")
 

@@ -49,8 +49,6 @@ from handdyn.signals import SmoothingSpline, normalise_to_range, sigmoid
 from handdyn.timeseries import TimeSeries
 from handdyn.viewer import animation_html
 
-CONFIG_NAME = "verification.toml"
-
 
 def load_config(path: str | Path | None = None) -> VerificationConfig:
     """The verification parameters (the packaged verification.toml unless ``path`` is given), frozen."""

@@ -45,58 +45,123 @@ def plot_expected_vs_obtained(
     return fig
 
 
-def plot_joints(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...], title: str) -> Figure:
-    """One panel per joint: expected (solid) and obtained (dashed) angle in degrees."""
-    fig, panels = _joint_panels(len(joints))
-    _draw_joints(fig, panels, expected, obtained, joints, title)
-    return fig
+def _fixed_label_places(axes, x_label_y: float = -0.13, y_label_x: float = -0.15) -> None:
+    """The axis labels at fixed places (in axes coordinates) rather than placed after the tick
+    labels' extents: a third of a first draw's time goes into measuring those. (The y label
+    leaves room for four characters of tick label, "-180".)"""
+    axes.xaxis.set_label_coords(0.5, x_label_y)
+    axes.yaxis.set_label_coords(y_label_x, 0.5)
 
 
-def _joint_panels(count: int):
-    fig = Figure(figsize=(4.0 * count, 3.2))
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.16, top=0.82, wspace=0.3)
-    panels = []
-    for k in range(count):
-        ax = fig.add_subplot(1, count, k + 1)
-        solid, = ax.plot([], [], color="tab:blue", label="expected")
-        dashed, = ax.plot([], [], color="tab:red", linestyle="--", label="obtained")
-        _decorate(ax, "", "time [s]", "angle [deg]", legend_size=8)
-        panels.append((ax, solid, dashed))
-    return fig, panels
+class _Panel:
+    """One panel of a joints figure: a small figure of its own, of fixed layout, with the two
+    lines (expected solid, obtained dashed) left out of its full draws (``animated``)."""
+
+    def __init__(self, width_in: float, height_in: float, dpi: int):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        self.figure = Figure(figsize=(width_in, height_in), dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.figure)
+        self.figure.subplots_adjust(left=0.19, right=0.96, bottom=0.16, top=0.88)
+        self.axes = self.figure.add_subplot()
+        self.solid, = self.axes.plot([], [], color="tab:blue", animated=True)
+        self.dashed, = self.axes.plot([], [], color="tab:red", linestyle="--", animated=True)
+        self.axes.set_xlabel("time from the start [s]")
+        self.axes.set_ylabel("angle [deg]")
+        _fixed_label_places(self.axes)
+        self.axes.grid(alpha=0.3)
+        self.axes.set_xmargin(0.0)  # time runs from the first sample to the last
+        self.axes.set_ymargin(0.02)  # a line never on the frame, which is drawn beneath it here
+        self.decorations: dict[tuple, object] = {}  # (title, limits) -> the drawn panel without its lines
+
+    def pixels(self, title: str, expected: tuple[np.ndarray, np.ndarray], obtained: tuple[np.ndarray, np.ndarray]
+               ) -> np.ndarray:
+        """The panel drawn, as an (H, W, 4) RGBA array; each line as (x, y)."""
+        import matplotlib
+
+        self.solid.set_data(*expected)
+        self.dashed.set_data(*obtained)
+        self.axes.relim()
+        # Angles on round-number limits: panels of similar recordings share their decorations.
+        with matplotlib.rc_context({"axes.autolimit_mode": "round_numbers"}):
+            self.axes.autoscale_view()
+        key = (title, self.axes.get_xlim(), self.axes.get_ylim())
+        if key not in self.decorations:
+            self.axes.set_title(title, y=1.0)
+            self.canvas.draw()
+            if len(self.decorations) >= _DECORATIONS_KEPT:
+                self.decorations.pop(next(iter(self.decorations)))
+            self.decorations[key] = self.canvas.copy_from_bbox(self.figure.bbox)
+        self.canvas.restore_region(self.decorations[key])
+        self.axes.draw_artist(self.solid)
+        self.axes.draw_artist(self.dashed)
+        return np.asarray(self.canvas.buffer_rgba())
 
 
-def _draw_joints(fig, panels, expected, obtained, joints, title) -> None:
-    fig.suptitle(title)
-    for (ax, solid, dashed), joint in zip(panels, joints):
-        solid.set_data(expected.time, np.degrees(expected.column(joint)))
-        dashed.set_data(obtained.time, np.degrees(obtained.column(joint)))
-        ax.set_title(joint)
-        ax.relim()
-        ax.autoscale_view()
+class _Header:
+    """The strip above the panels: the figure's title and its one legend."""
+
+    def __init__(self, width_in: float, height_in: float, dpi: int):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.lines import Line2D
+
+        self.figure = Figure(figsize=(width_in, height_in), dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.figure)
+        self.title = self.figure.text(0.5, 0.5, "", ha="center", va="center", fontsize="large", animated=True)
+        handles = [Line2D([], [], color="tab:blue", label="expected"),
+                   Line2D([], [], color="tab:red", linestyle="--", label="obtained")]
+        self.figure.legend(handles=handles, loc="center right", ncol=2, fontsize=8, frameon=False)
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(self.figure.bbox)
+
+    def pixels(self, title: str) -> np.ndarray:
+        self.canvas.restore_region(self.background)
+        self.title.set_text(title)
+        self.figure.draw_artist(self.title)
+        return np.asarray(self.canvas.buffer_rgba())
 
 
-_REUSED: dict[int, tuple] = {}
+JOINTS_FIGURE_DPI = 110
+_PANEL_SIZE_IN = (4.0, 2.9)
+_HEADER_HEIGHT_IN = 0.4
+_DECORATIONS_KEPT = 64  # per panel position: a few MB of pixels at most
+_JOINTS_FIGURES: dict[int, tuple[_Header, list[_Panel]]] = {}
 
 
-def prepare_joints_figure(count: int) -> None:
-    """Build and draw once the reused figure of ``count`` panels (before forking workers: they
-    inherit it drawn, its fonts and ticks made)."""
-    import io
+def joints_figure_pixels(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...], title: str) -> np.ndarray:
+    """One panel per joint, side by side: expected (solid) and obtained (dashed) angle in
+    degrees against the time from the first sample (the title says when that is), as an RGB
+    image (H, W, 3).
 
-    if count not in _REUSED:
-        _REUSED[count] = _joint_panels(count)
-    _REUSED[count][0].savefig(io.BytesIO(), format="png", dpi=110)
+    Made for many figures of one kind (a folder of recordings): each panel position keeps the
+    pixels of its decorations (frame, grid, ticks, labels, title) per distinct title and
+    round-number limits, and a figure draws only its lines onto them. Text layout is most of a
+    matplotlib draw, so a figure whose panels were all seen before costs a fifth of a full draw;
+    the pixels are the same either way (tested against a full draw)."""
+    if len(joints) not in _JOINTS_FIGURES:
+        width, height = _PANEL_SIZE_IN
+        _JOINTS_FIGURES[len(joints)] = (_Header(width * len(joints), _HEADER_HEIGHT_IN, JOINTS_FIGURE_DPI),
+                                        [_Panel(width, height, JOINTS_FIGURE_DPI) for _ in joints])
+    header, panels = _JOINTS_FIGURES[len(joints)]
+    start = expected.time[0]
+    drawn = [panel.pixels(joint, (expected.time - start, np.degrees(expected.column(joint))),
+                          (obtained.time - start, np.degrees(obtained.column(joint))))
+             for panel, joint in zip(panels, joints)]
+    return np.vstack([header.pixels(f"{title}; time from {start:.3f} s of the recording"), np.hstack(drawn)])[..., :3]
 
 
 def save_joints_figure(path: str | Path, expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...],
                        title: str) -> None:
-    """:func:`plot_joints` saved as a PNG, drawn into one figure per panel count that this
-    process keeps and redraws (a third faster than a new figure: its axes and ticks stay)."""
-    if len(joints) not in _REUSED:
-        _REUSED[len(joints)] = _joint_panels(len(joints))
-    fig, panels = _REUSED[len(joints)]
-    _draw_joints(fig, panels, expected, obtained, joints, title)
-    save_figure(fig, path)
+    """:func:`joints_figure_pixels` saved as a PNG, atomically."""
+    save_pixels(joints_figure_pixels(expected, obtained, joints, title), path)
+
+
+def save_pixels(pixels: np.ndarray, path: str | Path) -> None:
+    """An RGB(A) image array as a PNG, atomically."""
+    from PIL import Image
+
+    with atomic_output(path, "wb") as handle:
+        Image.fromarray(np.ascontiguousarray(pixels)).save(handle, format="png")
 
 
 def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title: str) -> Figure:
@@ -127,9 +192,11 @@ def plot_cohort_torques(torques: dict[str, TimeSeries], joints: tuple[str, ...],
                 line, = ax.plot(series.time - series.time[0], 1e3 * series.column(joint), lw=1, label=name)
                 if k == 0:
                     lines.append(line)
-        ax.set_title(joint)
+        ax.set_title(joint, y=1.0)  # (a fixed place: measuring the tick labels to place it costs a sixth)
         ax.set_xlabel("time from the start [s]")
         ax.set_ylabel("torque [N mm]")
+        ax.xaxis.set_label_coords(0.5, -0.14)
+        ax.locator_params(nbins=5)
         ax.grid(alpha=0.3)
     fig.legend(handles=lines, loc="lower center", ncol=min(len(lines), 10), fontsize=7, frameon=False)
     return fig

@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 import umsgpack
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
+from meshcat.geometry import pack_numpy_array
 from meshcat.servers.tree import SceneTree, find_node, walk
 from scipy.spatial.transform import Rotation
 
@@ -72,6 +73,25 @@ def _pack(data) -> bytes:
     """msgpack as meshcat's viewer reads it, with the C packer (meshcat's own is pure Python);
     floats as float32, which the viewer uses anyway, halving the animation's size."""
     return msgpack.packb(data, default=_ext, use_single_float=True)
+
+
+class _Track(AnimationTrack):
+    """An animation track lowered as three.js's own KeyframeTrack JSON, flat ``times`` and
+    ``values`` typed arrays (float32, which the viewer uses anyway), instead of meshcat's list of
+    one {time, value} object per frame: a fifth of the packing time, and the viewer's three.js
+    reads these arrays as they are (it builds them from the keys otherwise)."""
+
+    def __init__(self, name: str, jstype: str, values: np.ndarray):
+        values = np.asarray(values, dtype=np.float32)
+        super().__init__(name, jstype, np.arange(values.shape[0], dtype=np.float32), values.reshape(-1))
+
+    def lower(self):
+        return {"name": "." + self.name, "type": self.jstype, "times": _typed(self.frames), "values": _typed(self.values)}
+
+
+def _typed(array: np.ndarray):
+    """A flat float32 array as meshcat's msgpack extension (a Float32Array in the viewer)."""
+    return pack_numpy_array(np.ascontiguousarray(array, dtype=np.float32))["array"]
 
 
 def _uuids(data, found: list) -> None:
@@ -418,7 +438,7 @@ class HandViewer:
                 rotations[n, f] = placement.rotation
         return {name: (positions[n], rotations[n]) for n, name in enumerate(names)}
 
-    def _marker_clips(self, markers, time, frame_times, frames, fps) -> dict:
+    def _marker_clips(self, markers, time, frame_times, fps) -> dict:
         """Spheres for the measured (red) and model (green) markers and a thin cylinder between
         them (the residual), animated; ``markers``: name -> (measured, model), (N, 3) [m] in the
         palm frame at ``time`` (NaN where unseen: the sphere shrinks away)."""
@@ -440,8 +460,8 @@ class HandViewer:
                 node.set_object(mg.Sphere(MARKER_RADIUS), mg.MeshLambertMaterial(color=colour))
                 scale = np.where(seen_m[:, None] | (kind == "model"), 1.0, 1e-3) * np.ones((1, 3))
                 clips[node.path] = AnimationClip(tracks={
-                    "position": AnimationTrack("position", "vector3", frames, xyz.tolist()),
-                    "scale": AnimationTrack("scale", "vector3", frames, scale.tolist())}, fps=fps)
+                    "position": _Track("position", "vector3", xyz),
+                    "scale": _Track("scale", "vector3", scale)}, fps=fps)
             residual = m - f
             length = np.linalg.norm(residual, axis=1)
             direction = np.divide(residual, length[:, None], out=np.tile(up, (length.size, 1)), where=length[:, None] > 1e-12)
@@ -451,11 +471,10 @@ class HandViewer:
             node = root["residual"][name]
             node.set_object(mg.Cylinder(1.0, 0.3 * MARKER_RADIUS), mg.MeshLambertMaterial(color=0x444444))
             clips[node.path] = AnimationClip(tracks={
-                "position": AnimationTrack("position", "vector3", frames, (0.5 * (m + f)).tolist()),
-                "quaternion": AnimationTrack("quaternion", "quaternion", frames, np.asarray(turns).tolist()),
-                "scale": AnimationTrack("scale", "vector3", frames,
-                                        np.column_stack([np.ones_like(length), np.where(seen_m, length, 1e-6),
-                                                         np.ones_like(length)]).tolist())}, fps=fps)
+                "position": _Track("position", "vector3", 0.5 * (m + f)),
+                "quaternion": _Track("quaternion", "quaternion", np.asarray(turns)),
+                "scale": _Track("scale", "vector3", np.column_stack([np.ones_like(length), np.where(seen_m, length, 1e-6),
+                                                                      np.ones_like(length)]))}, fps=fps)
         return clips
 
     def animate(self, time, q=None, overlay=None, fps: float = DEFAULT_FPS, loop: bool = True, markers=None) -> int:
@@ -479,7 +498,6 @@ class HandViewer:
             tracks["overlay"] = self._as_matrix(overlay)
         n_frames = max(2, int(np.floor((time[-1] - time[0]) * fps)) + 1)
         frame_times = time[0] + np.arange(n_frames) / fps
-        frames = list(range(n_frames))
         animation = Animation(default_framerate=fps)
         for name, matrix in tracks.items():
             resampled = np.column_stack([np.interp(frame_times, time, matrix[:, j]) for j in range(matrix.shape[1])])
@@ -488,14 +506,14 @@ class HandViewer:
                 quaternions = Rotation.from_matrix(rotations).as_quat()  # x, y, z, w: three.js order
                 animation.clips[self.vis[path].path] = AnimationClip(
                     tracks={
-                        "position": AnimationTrack("position", "vector3", frames, positions.tolist()),
-                        "quaternion": AnimationTrack("quaternion", "quaternion", frames, quaternions.tolist()),
+                        "position": _Track("position", "vector3", positions),
+                        "quaternion": _Track("quaternion", "quaternion", quaternions),
                     },
                     fps=fps,
                 )
             drawn.display(resampled[0])
         if markers:
-            animation.clips.update(self._marker_clips(markers, time, frame_times, frames, fps))
+            animation.clips.update(self._marker_clips(markers, time, frame_times, fps))
         self.vis.set_animation(animation, play=True, repetitions=1000 if loop else 1)
         return n_frames
 

@@ -272,14 +272,12 @@ def _check_cluster_sees(client, tasks: list[tuple]) -> None:
 
 
 def _before_fork() -> None:
-    """What every worker would do first, done once here so that the forked workers share it: the
-    fonts of the figures loaded, and the objects made so far frozen out of the garbage
-    collector's passes (which would also copy the shared memory into each worker)."""
+    """The objects made so far frozen out of the garbage collector's passes, which would
+    otherwise copy the memory the forked workers share with this process into each of them.
+    (The figures are not drawn here first: a worker's first figure draws its panels in full
+    anyway, and drawing one here would keep the other core idle.)"""
     import gc
 
-    from handdyn.plots import prepare_joints_figure
-
-    prepare_joints_figure(3)
     gc.freeze()
 
 

@@ -83,6 +83,42 @@ def test_the_pinch_posture_and_an_overlay_are_drawn(hand, tmp_path):
     assert len(overlay.html()) > len(HandViewer(hand).html())
 
 
+def _hand_mask(png):
+    _, found = digit_pixels(png)
+    return np.any(np.stack(list(found.values())), axis=0)
+
+
+def _overlap(a, b):
+    return (a & b).sum() / (a | b).sum()
+
+
+def test_the_animation_plays_the_motion_it_was_given(hand, tmp_path):
+    """Neutral for half a second, then into the lateral pinch: the page, paused and sought to
+    0.2 s and to 3 s, shows the same pixels as still scenes of those two postures (the tracks
+    reach the viewer's three.js as flat typed arrays)."""
+    t = np.linspace(0, 4, 121)
+    q = np.outer(np.clip((t - 0.5) / 0.5, 0, 1), hand.posture("lateral_pinch"))
+    viewer = HandViewer(hand)
+    viewer.animate(t, q)
+    page = viewer.html()
+
+    def at(seconds):
+        path = tmp_path / f"at{seconds}.html"
+        path.write_text(page.replace("</body>", f"<script>viewer.animator.pause(); viewer.animator.seek({seconds});"
+                                                "</script>\n</body>"))
+        return _hand_mask(screenshot(path.as_uri(), tmp_path / f"at{seconds}.png", tmp_path))
+
+    def still(posture):
+        scene = HandViewer(hand)
+        scene.show_posture(posture)
+        return _hand_mask(screenshot(scene.save_html(tmp_path / "still.html").as_uri(), tmp_path / "still.png", tmp_path))
+
+    early, late = at(0.2), at(3.0)
+    neutral, pinch = still(np.zeros(hand.nq)), still(hand.posture("lateral_pinch"))
+    assert _overlap(neutral, pinch) < 0.5  # the two postures look different
+    assert _overlap(early, neutral) > 0.97 and _overlap(late, pinch) > 0.97
+
+
 def test_a_hand_of_meshes_is_drawn_from_its_stl_files(tmp_path):
     """Another URDF's visual meshes (example-robot-data's Allegro hand, STL): every element is a
     mesh node in the scene, and the page shows the dark links and white fingertips (looked at)."""

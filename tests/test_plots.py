@@ -1,0 +1,56 @@
+"""The joints figures of ``validate`` draw their panels' decorations once per distinct title and
+limits and only the lines onto them: the picture must be the one a full matplotlib draw gives."""
+
+import numpy as np
+
+from handdyn.plots import _Panel, joints_figure_pixels
+from handdyn.timeseries import TimeSeries
+
+
+def full_draw(panel: _Panel, title, expected, obtained) -> np.ndarray:
+    """The panel drawn by matplotlib in one piece, lines included (the reference)."""
+    panel.pixels(title, expected, obtained)  # the same data and limits
+    for line in (panel.solid, panel.dashed):
+        line.set_animated(False)
+    try:
+        panel.axes.set_title(title, y=1.0)
+        panel.canvas.draw()
+        return np.asarray(panel.canvas.buffer_rgba()).copy()
+    finally:
+        for line in (panel.solid, panel.dashed):
+            line.set_animated(True)
+
+
+def test_a_panel_from_kept_decorations_is_the_full_draw():
+    t = np.linspace(0.0, 5.8, 700)
+    first = (t, 20 + 15 * np.sin(t)), (t, 20 + 15 * np.sin(t) + 0.4)
+    second = (t, 20 + 15 * np.sin(1.3 * t)), (t, 20 + 15 * np.sin(1.3 * t) + 0.4)  # other lines, same extremes
+    panel = _Panel(4.0, 2.9, 110)
+    drawn_first = panel.pixels("thumb_mcp", *first).copy()
+    kept = len(panel.decorations)
+    drawn_second = panel.pixels("thumb_mcp", *second).copy()
+    assert kept == len(panel.decorations) == 1  # the second panel reused the first one's decorations
+    assert not np.array_equal(drawn_first, drawn_second)
+    for drawn, data in ((drawn_first, first), (drawn_second, second)):
+        reference = full_draw(_Panel(4.0, 2.9, 110), "thumb_mcp", *data)
+        differs = np.any(drawn != reference, axis=2)
+        # Only where a line meets the frame (drawn above it here, beneath it in a full draw): 17
+        # pixels of 140 000 here, where the other data set's lines alone change 390.
+        assert differs.sum() < 60, differs.sum()
+
+
+def test_the_joints_figure_shows_each_joint_in_degrees_from_the_segment_start():
+    t = 3.0 + np.linspace(0.0, 4.0, 400)
+    angles = np.column_stack([np.radians(30) * np.sin(t), np.radians(60) * np.cos(t)])
+    series = TimeSeries(t, angles, ("index_mcp", "index_pip"), "rad")
+    pixels = joints_figure_pixels(series, series, series.names, "take")
+    assert pixels.ndim == 3 and pixels.shape[2] == 3 and pixels.shape[1] == 2 * 440
+    from handdyn.plots import _JOINTS_FIGURES
+
+    panels = _JOINTS_FIGURES[2][1]
+    for panel, peak in zip(panels, (30, 60)):
+        x, y = panel.solid.get_data()
+        assert x[0] == 0.0 and np.isclose(x[-1], 4.0)  # time from the segment's first sample
+        assert np.isclose(np.max(np.abs(y)), peak, rtol=0.01)  # degrees
+        low, high = panel.axes.get_ylim()
+        assert low <= y.min() and y.max() <= high

@@ -17,7 +17,7 @@ $(BIN)/python:
 # Quoted: an unquoted '>=' is a shell redirection (it would drop the bound and write a file '=2.0').
 NATIVE_BUILD := 'scikit-build-core>=0.10' 'nanobind>=2.0' cmeel-eigen 'cmake>=3.18' ninja
 
-$(STAMP): $(BIN)/python pyproject.toml native/pyproject.toml native/CMakeLists.txt native/src/rk4.cpp
+$(STAMP): $(BIN)/python pyproject.toml native/pyproject.toml native/CMakeLists.txt native/src/rk4.cpp native/src/revolute_rnea.hpp
 	$(BIN)/python -m pip install --quiet -e '.[test,muscles]'
 	$(BIN)/python -m pip install --quiet $(NATIVE_BUILD)
 	$(BIN)/python -m pip install --quiet --no-build-isolation ./native

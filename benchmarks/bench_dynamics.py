@@ -43,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 import handdyn
-from handdyn.dynamics import joint_derivatives, native_available, rnea_batch
+from handdyn.dynamics import _native_engine, joint_derivatives, native_available, rnea_batch
 from handdyn.interpolation import interpolate_at
 from handdyn.pipelines.config import with_changes
 from handdyn.pipelines.verification import expected_kinematics, load_config
@@ -268,12 +268,17 @@ def inverse_table(hand, repeats: int, with_mujoco: bool) -> list[dict]:
         {"case": "handdyn.inverse_dynamics, central differences",
          "seconds": best_seconds(lambda: handdyn.inverse_dynamics(hand, t, q, derivatives="central"), repeats)},
         {"case": "  of which the spline derivatives", "seconds": best_seconds(lambda: joint_derivatives(t, q), repeats)},
-        {"case": "  of which RNEA (handdyn rnea_batch, 2 threads)",
+        {"case": "  of which RNEA (handdyn rnea_batch, 2 threads: compiled, 8 samples per SIMD register)",
          "seconds": best_seconds(lambda: rnea_batch(model, q, v, a, threads=2), repeats)},
+        {"case": "  the same, 1 thread", "seconds": best_seconds(lambda: rnea_batch(model, q, v, a, threads=1), repeats)},
         {"case": "Pinocchio rneaInParallel, 2 threads",
          "seconds": best_seconds(lambda: pin.rneaInParallel(2, pool, qT, vT, aT, out), repeats)},
         {"case": "pinocchio.rnea in a Python loop", "seconds": best_seconds(python_loop, repeats)},
     ]
+    engine = _native_engine(model)
+    if engine is not None:
+        rows.insert(5, {"case": "Pinocchio's C++ rnea per sample in handdyn_native, 2 threads",
+                        "seconds": best_seconds(lambda: engine.rnea(q, v, a, 2, False), repeats)})
     if with_mujoco:
         import mujoco
 

@@ -97,7 +97,8 @@ def rnea_batch(
     """RNEA torques for N samples (arrays of shape (N, nv)), in [N m], shape (N, nv).
 
     Long batches run on ``threads`` threads (default: all cores): in handdyn_native when it is
-    installed, else in Pinocchio's ``rneaInParallel``.
+    installed (for a tree of revolute joints, eight samples at a time in SIMD lanes: five times
+    Pinocchio's rnea per sample, equal to it to rounding), else in Pinocchio's ``rneaInParallel``.
     """
     n = q.shape[0]
     threads = (os.cpu_count() or 1) if threads is None else threads

@@ -213,3 +213,40 @@ def test_compiled_spline_derivatives_equal_scipys(monkeypatch):
         v, a = joint_derivatives(t, q, "spline")
         assert np.abs(v - spline(t, nu=1)).max() <= 1e-12 * np.abs(spline(t, nu=1)).max()
         assert np.abs(a - spline(t, nu=2)).max() <= 1e-12 * np.abs(spline(t, nu=2)).max()
+
+
+@pytest.mark.skipif(not dynamics.native_available(), reason="handdyn-native is not installed")
+def test_compiled_rnea_in_simd_lanes_equals_pinocchios_rnea():
+    """Eight samples at a time through one recursion (every joint revolute) against Pinocchio's
+    own rnea per sample: the hand with and without gravity, the Allegro hand (x, y, z and
+    unaligned axes, a tree), a double pendulum; a batch length that fills no whole block; one
+    thread and two. A model with a prismatic joint (Panda) keeps Pinocchio's rnea."""
+    import pinocchio as pin
+    from conftest import example_robot_data_urdf
+
+    from handdyn.dynamics import _native_engine
+
+    models = {"hand, gravity": handdyn.load_hand().model_with_gravity(True),
+              "hand": handdyn.load_hand().model_with_gravity(False),
+              "allegro": pin.buildModelFromUrdf(str(example_robot_data_urdf(
+                  "allegro_hand_description/urdf/allegro_right_hand.urdf"))),
+              "pendulum": pin.buildModelFromUrdf(str(example_robot_data_urdf(
+                  "double_pendulum_description/urdf/double_pendulum.urdf")))}
+    rng = np.random.default_rng(5)
+    for name, model in models.items():
+        engine = _native_engine(model)
+        assert engine.lanes, name
+        n = 1003
+        q, v = rng.uniform(-2, 2, (n, model.nv)), rng.normal(size=(n, model.nv))
+        a = 10 * rng.normal(size=(n, model.nv))
+        data = model.createData()
+        reference = np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(n)])
+        for threads in (1, 2):
+            tau = engine.rnea(q, v, a, threads)
+            assert np.abs(tau - reference).max() <= 1e-13 * np.abs(reference).max(), name
+    panda = pin.buildModelFromUrdf(str(example_robot_data_urdf("panda_description/urdf/panda.urdf")))
+    engine = _native_engine(panda)
+    assert not engine.lanes
+    q = rng.uniform(-1, 1, (20, panda.nv))
+    data = panda.createData()
+    assert np.allclose(engine.rnea(q, q, q, 1), [pin.rnea(panda, data, x, x, x) for x in q], rtol=1e-13, atol=1e-12)

@@ -1,5 +1,5 @@
 // The RK4 loop of handdyn.simulate over Pinocchio's C++ ABA, for one trial or a batch, and
-// RNEA over a batch of samples for handdyn.inverse_dynamics.
+// RNEA over a batch of samples for handdyn.inverse_dynamics (revolute_rnea.hpp: in SIMD lanes).
 //
 // It performs the arithmetic of the Python loop in handdyn/dynamics.py (_rk4_python) in the same
 // order, so the two agree to rounding (bit for bit unless the compiler fuses multiply-adds, as
@@ -26,6 +26,8 @@
 #include "pinocchio/algorithm/aba.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/serialization.hpp"
+
+#include "revolute_rnea.hpp"
 
 namespace nb = nanobind;
 using Vector = Eigen::VectorXd;
@@ -380,9 +382,11 @@ class Engine {
     model_.loadFromString(archive);
     nv_ = model_.nv;
     if (model_.nq != model_.nv) throw std::invalid_argument("handdyn_native: nq != nv (only revolute-type joints)");
+    tree_ = RevoluteTree(model_);
   }
 
   int nv() const { return static_cast<int>(nv_); }
+  bool lanes() const { return tree_.supported; }
 
   void set_passive(Input1 damping, Input1 stiffness, Input1 rest, Input1 lower, Input1 upper,
                    double limit_moment, double limit_width) {
@@ -402,13 +406,20 @@ class Engine {
 
   void clear_passive() { passive_.active = false; }
 
-  // q, v, a (N, nv) -> RNEA torques (N, nv), the samples split over ``threads`` threads.
-  Output2 rnea(Input2 q, Input2 v, Input2 a, int threads) {
+  // q, v, a (N, nv) -> RNEA torques (N, nv), the samples split over ``threads`` threads; for a
+  // tree of revolute joints, several samples at a time in SIMD lanes unless ``use_lanes`` is off.
+  Output2 rnea(Input2 q, Input2 v, Input2 a, int threads, bool use_lanes) {
     const size_t n = q.shape(0), nv = static_cast<size_t>(nv_);
     if (q.shape(1) != nv || v.shape(0) != n || v.shape(1) != nv || a.shape(0) != n || a.shape(1) != nv)
       throw std::invalid_argument("handdyn_native.rnea: q, v and a must all be (N, nv)");
     double* tau = allocate(n * nv);
-    {
+    if (tree_.supported && use_lanes) {
+      nb::gil_scoped_release release;
+      const size_t blocks = (n + lanes::kWidth - 1) / lanes::kWidth;  // whole blocks per thread
+      split_over_threads(blocks, std::max(1, threads), [&](size_t begin, size_t end) {
+        tree_.rnea(q.data(), v.data(), a.data(), tau, nv, begin * lanes::kWidth, std::min(n, end * lanes::kWidth));
+      });
+    } else {
       nb::gil_scoped_release release;
       split_over_threads(n, std::max(1, threads), [&](size_t begin, size_t end) {
         pinocchio::Data data(model_);
@@ -506,6 +517,7 @@ class Engine {
   }
 
   pinocchio::Model model_;
+  RevoluteTree tree_{pinocchio::Model()};
   Eigen::Index nv_ = 0;
   Passive passive_;
 };
@@ -529,8 +541,11 @@ NB_MODULE(handdyn_native, m) {
       .def("set_passive", &Engine::set_passive, nb::arg("damping"), nb::arg("stiffness"), nb::arg("rest"),
            nb::arg("lower"), nb::arg("upper"), nb::arg("limit_moment"), nb::arg("limit_width"))
       .def("clear_passive", &Engine::clear_passive)
+      .def_prop_ro("lanes", &Engine::lanes, "Whether rnea runs samples in SIMD lanes (every joint revolute).")
       .def("rnea", &Engine::rnea, nb::arg("q"), nb::arg("v"), nb::arg("a"), nb::arg("threads") = 1,
-           "RNEA torques for N samples (each (N, nv)) on up to ``threads`` threads.")
+           nb::arg("use_lanes") = true,
+           "RNEA torques for N samples (each (N, nv)) on up to ``threads`` threads (SIMD lanes where ``lanes``, "
+           "else Pinocchio's rnea per sample).")
       .def("rk4", &Engine::rk4, nb::arg("edges"), nb::arg("tau_edges"), nb::arg("tau_mids"), nb::arg("q0"),
            nb::arg("v0"), nb::arg("dense"), nb::arg("threads") = 1,
            "RK4 across the knots ``edges`` for B trials (trials split over ``threads`` threads); returns the "

@@ -118,6 +118,24 @@ def rnea_batch(
     return tau
 
 
+def joint_placements(model: pin.Model, q: np.ndarray) -> np.ndarray:
+    """Forward kinematics of N postures q (N, nq): each joint's placement in the world frame,
+    (N, njoints, 3, 4) as [rotation | translation]; compiled where handdyn_native is installed
+    (and the model's nq equals its nv), else a loop over Pinocchio's forwardKinematics."""
+    q = np.ascontiguousarray(q, dtype=float)
+    native = _native_engine(model) if model.nq == model.nv else None
+    if native is not None:
+        return native.joint_placements(q)
+    data = model.createData()
+    out = np.empty((q.shape[0], model.njoints, 3, 4))
+    for k, posture in enumerate(q):
+        pin.forwardKinematics(model, data, posture)
+        for j, placement in enumerate(data.oMi):
+            out[k, j, :, :3] = placement.rotation
+            out[k, j, :, 3] = placement.translation
+    return out
+
+
 def _force_samples(force, n: int) -> np.ndarray:
     forces = np.broadcast_to(np.asarray(force, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(forces)) or np.any(forces < 0):

@@ -290,6 +290,25 @@ class DrawnHand:
         for path, placement in self.placements(q):
             self.vis[path].set_transform(placement.homogeneous)
 
+    def poses(self, q: np.ndarray) -> tuple[list[str], np.ndarray, np.ndarray]:
+        """Every moving node over F postures q (F, nq): the paths (as :meth:`placements` orders
+        them), positions (K, F, 3) and rotations (K, F, 3, 3). One forward kinematics of all
+        postures, then each node is its joint's placement times its own."""
+        from handdyn.dynamics import joint_placements
+
+        nodes = [(path, self.visual.geometryObjects[k].parentJoint, self.visual.geometryObjects[k].placement)
+                 for path, k in self.moving]
+        nodes += self.attached
+        nodes += [(self.frame_path(fid), self.model.frames[fid].parentJoint, self.model.frames[fid].placement)
+                  for fid in self.frame_ids]
+        joints = np.array([joint for _, joint, _ in nodes], dtype=int)
+        local_rotation = np.array([placement.rotation for _, _, placement in nodes]).reshape(-1, 3, 3)
+        local_translation = np.array([placement.translation for _, _, placement in nodes]).reshape(-1, 3)
+        world = joint_placements(self.model, q)[:, joints]  # (F, K, 3, 4)
+        rotations = np.einsum("fkij,kjl->kfil", world[..., :3], local_rotation)
+        positions = np.einsum("fkij,kj->kfi", world[..., :3], local_translation) + world[..., 3].transpose(1, 0, 2)
+        return [path for path, _, _ in nodes], positions, rotations
+
 
 def _digit_of(hand: Hand, joint_id: int) -> str | None:
     if joint_id == 0:
@@ -426,18 +445,6 @@ class HandViewer:
 
     # --- animation -----------------------------------------------------------------------------
 
-    @staticmethod
-    def _node_poses(drawn: DrawnHand, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Positions (F, 3) and rotations (F, 3, 3) of every moving viewer node over F postures."""
-        names = [path for path, _ in drawn.placements(q[0])]
-        positions = np.empty((len(names), q.shape[0], 3))
-        rotations = np.empty((len(names), q.shape[0], 3, 3))
-        for f, qf in enumerate(q):
-            for n, (_, placement) in enumerate(drawn.placements(qf)):
-                positions[n, f] = placement.translation
-                rotations[n, f] = placement.rotation
-        return {name: (positions[n], rotations[n]) for n, name in enumerate(names)}
-
     def _marker_clips(self, markers, time, frame_times, fps) -> dict:
         """Spheres for the measured (red) and model (green) markers and a thin cylinder between
         them (the residual), animated; ``markers``: name -> (measured, model), (N, 3) [m] in the
@@ -502,12 +509,14 @@ class HandViewer:
         for name, matrix in tracks.items():
             resampled = np.column_stack([np.interp(frame_times, time, matrix[:, j]) for j in range(matrix.shape[1])])
             drawn = self.hands[name]
-            for path, (positions, rotations) in self._node_poses(drawn, resampled).items():
-                quaternions = Rotation.from_matrix(rotations).as_quat()  # x, y, z, w: three.js order
+            paths, positions, rotations = drawn.poses(resampled)
+            # x, y, z, w: three.js's order
+            turns = Rotation.from_matrix(rotations.reshape(-1, 3, 3)).as_quat().reshape(len(paths), -1, 4)
+            for path, position, quaternion in zip(paths, positions, turns):
                 animation.clips[self.vis[path].path] = AnimationClip(
                     tracks={
-                        "position": _Track("position", "vector3", positions),
-                        "quaternion": _Track("quaternion", "quaternion", quaternions),
+                        "position": _Track("position", "vector3", position),
+                        "quaternion": _Track("quaternion", "quaternion", quaternion),
                     },
                     fps=fps,
                 )

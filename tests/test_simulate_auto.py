@@ -250,3 +250,33 @@ def test_compiled_rnea_in_simd_lanes_equals_pinocchios_rnea():
     q = rng.uniform(-1, 1, (20, panda.nv))
     data = panda.createData()
     assert np.allclose(engine.rnea(q, q, q, 1), [pin.rnea(panda, data, x, x, x) for x in q], rtol=1e-13, atol=1e-12)
+
+
+def test_joint_placements_and_the_viewers_node_poses_equal_pinocchio_per_posture():
+    """All postures' forward kinematics at once (compiled where installed, else the loop) against
+    Pinocchio's forwardKinematics / updateGeometryPlacements / updateFramePlacements one posture
+    at a time: the joints, and every node the animations move (visuals and joint frames)."""
+    import pinocchio as pin
+    from conftest import example_robot_data_urdf
+
+    from handdyn.dynamics import joint_placements
+    from handdyn.viewer import HandViewer
+
+    rng = np.random.default_rng(8)
+    allegro = handdyn.load_hand(example_robot_data_urdf("allegro_hand_description/urdf/allegro_right_hand.urdf"))
+    for hand in (handdyn.load_hand(), allegro):
+        model, data = hand.model, hand.model.createData()
+        q = rng.uniform(-1, 1, (40, model.nq))
+        world = joint_placements(model, q)
+        drawn = HandViewer(hand, frames=True).hands["hand"]
+        paths, positions, rotations = drawn.poses(q)
+        for k in (0, 13, 39):
+            pin.forwardKinematics(model, data, q[k])
+            for j, placement in enumerate(data.oMi):
+                assert np.abs(world[k, j, :, :3] - placement.rotation).max() < 1e-14
+                assert np.abs(world[k, j, :, 3] - placement.translation).max() < 1e-14
+            placed = drawn.placements(q[k])
+            assert [path for path, _ in placed] == paths
+            for node, (_, placement) in enumerate(placed):
+                assert np.abs(positions[node, k] - placement.translation).max() < 1e-14
+                assert np.abs(rotations[node, k] - placement.rotation).max() < 1e-14

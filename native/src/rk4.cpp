@@ -24,6 +24,7 @@
 
 #include "pinocchio/multibody.hpp"
 #include "pinocchio/algorithm/aba.hpp"
+#include "pinocchio/algorithm/kinematics.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/serialization.hpp"
 
@@ -36,6 +37,7 @@ using ConstMap = Eigen::Map<const Eigen::VectorXd>;
 using Output1 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1>>;
 using Output2 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1>>;
 using Output3 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
+using Output4 = nb::ndarray<double, nb::numpy, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1, -1>>;
 using Input1 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1>>;
 using Input2 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1>>;
 using Input3 = nb::ndarray<const double, nb::c_contig, nb::device::cpu, nb::shape<-1, -1, -1>>;
@@ -431,6 +433,29 @@ class Engine {
     return owned<Output2>(tau, {n, nv});
   }
 
+  // q (N, nq) -> every joint's placement in the world frame (N, njoints, 3, 4): rotation | translation.
+  Output4 joint_placements(Input2 q) {
+    const size_t n = q.shape(0), joints = static_cast<size_t>(model_.njoints);
+    if (q.shape(1) != static_cast<size_t>(model_.nq)) throw std::invalid_argument("handdyn_native.joint_placements: q must be (N, nq)");
+    double* out = allocate(n * joints * 12);
+    {
+      nb::gil_scoped_release release;
+      pinocchio::Data data(model_);
+      for (size_t k = 0; k < n; ++k) {
+        pinocchio::forwardKinematics(model_, data, ConstMap(q.data() + k * model_.nq, model_.nq));
+        for (size_t j = 0; j < joints; ++j) {
+          double* m = out + (k * joints + j) * 12;
+          const auto& placement = data.oMi[j];
+          for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) m[r * 4 + c] = placement.rotation()(r, c);
+            m[r * 4 + 3] = placement.translation()[r];
+          }
+        }
+      }
+    }
+    return owned<Output4>(out, {n, joints, size_t{3}, size_t{4}});
+  }
+
   // edges (S+1); tau_edges (S+1, B, nv); tau_mids (S, B, nv); q0, v0 (B, nv).
   // Returns the knots q, v (S+1, B, nv) and the accelerations a at them (the last one only
   // when ``dense``). A trial that stops being finite is left NaN from there on.
@@ -546,6 +571,8 @@ NB_MODULE(handdyn_native, m) {
            nb::arg("use_lanes") = true,
            "RNEA torques for N samples (each (N, nv)) on up to ``threads`` threads (SIMD lanes where ``lanes``, "
            "else Pinocchio's rnea per sample).")
+      .def("joint_placements", &Engine::joint_placements, nb::arg("q"),
+           "Forward kinematics of N postures (N, nq): each joint's world placement, (N, njoints, 3, 4).")
       .def("rk4", &Engine::rk4, nb::arg("edges"), nb::arg("tau_edges"), nb::arg("tau_mids"), nb::arg("q0"),
            nb::arg("v0"), nb::arg("dense"), nb::arg("threads") = 1,
            "RK4 across the knots ``edges`` for B trials (trials split over ``threads`` threads); returns the "

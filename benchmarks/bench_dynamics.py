@@ -28,6 +28,7 @@ machines are noisy, so the ratios carry over, not the absolute times.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -321,12 +322,16 @@ def extension_table(hand, repeats: int) -> list[dict]:
     ]
 
 
+@functools.cache
+def _cohort_hand():
+    return handdyn.load_hand()  # once per worker process, as validate's workers build theirs
+
+
 def _cohort_trial(path: str) -> float:
-    from handdyn.pipelines.batch import _worker_hand
     from handdyn.pipelines.validation import load_config as validation_config
     from handdyn.pipelines.validation import validate_recording
 
-    result = validate_recording(_worker_hand(None), Path(path), validation_config(), None)
+    result = validate_recording(_cohort_hand(), Path(path), validation_config(), None)
     assert result.ok, result.error
     return result.tmc_pinch_rad
 

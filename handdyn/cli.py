@@ -661,6 +661,19 @@ def _version_line() -> str:
     return f"handdyn {__version__} (Pinocchio {pinocchio}, {native})"
 
 
+class _Version(argparse.Action):
+    """--version, its line made only when asked for (reading the packages' metadata costs every
+    other command 20-40 ms otherwise)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show handdyn's version and the engines it runs on, and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(_version_line())
+        parser.exit()
+
+
 EXAMPLES = {
     "verify": ["handdyn verify --out out/verification", "handdyn --model motionview verify --out out/table2"],
     "torques": ["handdyn torques out/validation/subject1/expected.csv --out torques.csv",
@@ -711,7 +724,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Biomechanics of the hand on Pinocchio: torques from joint angles, simulation "
         "from torques, and the lateral-pinch verification. SI units in files (s, rad, N m).",
     )
-    parser.add_argument("--version", action="version", version=_version_line())
+    parser.add_argument("--version", action=_Version)
     _model_options(parser, None)
     parser.register("action", "parsers", _Commands)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

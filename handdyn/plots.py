@@ -107,10 +107,12 @@ class _Header:
 
         self.figure = Figure(figsize=(width_in, height_in), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.figure)
-        self.title = self.figure.text(0.5, 0.5, "", ha="center", va="center", fontsize="large", animated=True)
+        # The title above, the legend beneath it: a recording's name can be as long as the row.
+        self.title = self.figure.text(0.5, 0.72, "", ha="center", va="center", fontsize="large", animated=True)
         handles = [Line2D([], [], color="tab:blue", label="expected"),
                    Line2D([], [], color="tab:red", linestyle="--", label="obtained")]
-        self.figure.legend(handles=handles, loc="center right", ncol=2, fontsize=8, frameon=False)
+        self.figure.legend(handles=handles, loc="center", bbox_to_anchor=(0.5, 0.24), ncol=2, fontsize=8,
+                           frameon=False)
         self.canvas.draw()
         self.background = self.canvas.copy_from_bbox(self.figure.bbox)
 
@@ -123,7 +125,7 @@ class _Header:
 
 JOINTS_FIGURE_DPI = 110
 _PANEL_SIZE_IN = (4.0, 2.9)
-_HEADER_HEIGHT_IN = 0.4
+_HEADER_HEIGHT_IN = 0.6
 _DECORATIONS_KEPT = 64  # per panel position: a few MB of pixels at most
 _JOINTS_FIGURES: dict[int, tuple[_Header, list[_Panel]]] = {}
 

@@ -216,6 +216,25 @@ def test_compiled_spline_derivatives_equal_scipys(monkeypatch):
 
 
 @pytest.mark.skipif(not dynamics.native_available(), reason="handdyn-native is not installed")
+def test_inverse_dynamics_compiled_and_without_the_extension_agree(hand, monkeypatch):
+    """handdyn.inverse_dynamics with handdyn-native (spline derivatives and RNEA compiled) and
+    without it (SciPy's spline, Pinocchio's rneaInParallel), over the verification's 4300 samples."""
+    expected = expected_kinematics(hand, load_config().kinematics)
+    compiled = handdyn.inverse_dynamics(hand, expected).values
+    monkeypatch.setenv("HANDDYN_NATIVE", "0")
+    fallback = handdyn.inverse_dynamics(hand, expected).values
+    # The two spline solvers agree to 1e-12 of the largest acceleration, and the verification's
+    # torques are small beside their inertial terms' parts (10^-5 N m at most): 2e-9 relative.
+    assert np.abs(compiled - fallback).max() <= 1e-8 * np.abs(fallback).max()
+    # The RNEA alone, on the same derivatives: to rounding.
+    v, a = joint_derivatives(expected.time, expected.values)
+    model = hand.model_with_gravity(False)
+    without = dynamics.rnea_batch(model, expected.values, v, a)
+    monkeypatch.setenv("HANDDYN_NATIVE", "1")
+    assert np.abs(dynamics.rnea_batch(model, expected.values, v, a) - without).max() <= 1e-14 * np.abs(without).max()
+
+
+@pytest.mark.skipif(not dynamics.native_available(), reason="handdyn-native is not installed")
 def test_compiled_rnea_in_simd_lanes_equals_pinocchios_rnea():
     """Eight samples at a time through one recursion (every joint revolute) against Pinocchio's
     own rnea per sample: the hand with and without gravity, the Allegro hand (x, y, z and

@@ -78,7 +78,8 @@ class _Panel:
 
     def pixels(self, title: str, expected: tuple[np.ndarray, np.ndarray], obtained: tuple[np.ndarray, np.ndarray]
                ) -> np.ndarray:
-        """The panel drawn, as an (H, W, 4) RGBA array; each line as (x, y)."""
+        """The panel drawn, as an (H, W, 4) RGBA view of its canvas (valid until its next draw);
+        each line as (x, y)."""
         import matplotlib
 
         self.solid.set_data(*expected)
@@ -88,13 +89,15 @@ class _Panel:
         with matplotlib.rc_context({"axes.autolimit_mode": "round_numbers"}):
             self.axes.autoscale_view()
         key = (title, self.axes.get_xlim(), self.axes.get_ylim())
-        if key not in self.decorations:
+        decorations = self.decorations.pop(key, None)
+        if decorations is None:
             self.axes.set_title(title, y=1.0)
             self.canvas.draw()
-            if len(self.decorations) >= _DECORATIONS_KEPT:
+            decorations = self.canvas.copy_from_bbox(self.figure.bbox)
+            if len(self.decorations) >= _DECORATIONS_KEPT:  # the least recently used goes
                 self.decorations.pop(next(iter(self.decorations)))
-            self.decorations[key] = self.canvas.copy_from_bbox(self.figure.bbox)
-        self.canvas.restore_region(self.decorations[key])
+        self.decorations[key] = decorations  # the most recent last
+        self.canvas.restore_region(decorations)
         self.axes.draw_artist(self.solid)
         self.axes.draw_artist(self.dashed)
         return np.asarray(self.canvas.buffer_rgba())
@@ -128,7 +131,7 @@ class _Header:
 JOINTS_FIGURE_DPI = 110
 _PANEL_SIZE_IN = (4.0, 2.9)
 _HEADER_HEIGHT_IN = 0.6
-_DECORATIONS_KEPT = 64  # per panel position: a few MB of pixels at most
+_DECORATIONS_KEPT = 8  # per panel position (0.56 MB each): a worker keeps 40 MB at most
 _JOINTS_FIGURES: dict[int, tuple[_Header, list[_Panel]]] = {}
 
 
@@ -140,8 +143,9 @@ def joints_figure_pixels(expected: TimeSeries, obtained: TimeSeries, joints: tup
     Made for many figures of one kind (a folder of recordings): each panel position keeps the
     pixels of its decorations (frame, grid, ticks, labels, title) per distinct title and
     round-number limits, and a figure draws only its lines onto them. Text layout is most of a
-    matplotlib draw, so a figure whose panels were all seen before costs a fifth of a full draw;
-    the pixels are the same either way (tested against a full draw)."""
+    matplotlib draw, so a figure whose panels were all seen before costs a quarter of a full
+    draw. The pixels are a full draw's but where a line meets the frame (drawn beneath the line
+    here, above it in a full draw; tested)."""
     if len(joints) not in _JOINTS_FIGURES:
         width, height = _PANEL_SIZE_IN
         _JOINTS_FIGURES[len(joints)] = (_Header(width * len(joints), _HEADER_HEIGHT_IN, JOINTS_FIGURE_DPI),

@@ -54,3 +54,17 @@ def test_the_joints_figure_shows_each_joint_in_degrees_from_the_segment_start():
         assert np.isclose(np.max(np.abs(y)), peak, rtol=0.01)  # degrees
         low, high = panel.axes.get_ylim()
         assert low <= y.min() and y.max() <= high
+
+
+def test_a_panel_keeps_the_decorations_it_used_last():
+    from handdyn.plots import _DECORATIONS_KEPT
+
+    t = np.linspace(0.0, 2.0, 50)
+    panel = _Panel(4.0, 2.9, 110)
+    seen = []
+    for peak in range(10, 10 + 10 * (_DECORATIONS_KEPT + 3), 10):  # each its own round limits
+        panel.pixels("index_mcp", (t, peak * np.sin(t)), (t, peak * np.sin(t)))
+        panel.pixels("index_mcp", (t, 10 * np.sin(t)), (t, 10 * np.sin(t)))  # the first one, in use all along
+        seen.append(panel.axes.get_ylim())
+    assert len(panel.decorations) == _DECORATIONS_KEPT
+    assert ("index_mcp", panel.axes.get_xlim(), seen[0]) in panel.decorations

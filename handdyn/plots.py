@@ -182,32 +182,70 @@ def plot_torques(torques: TimeSeries, digits: dict[str, tuple[str, ...]], title:
     return fig
 
 
-def plot_cohort_torques(torques: dict[str, TimeSeries], joints: tuple[str, ...], title: str) -> Figure:
-    """One panel per joint, one line per recording: torques in N mm against the time from each
-    recording's start. One legend for the figure and a fixed layout: the figure is drawn once per
-    validation, in the main process after the workers, so its cost is wall time."""
-    columns = 3
-    rows = (len(joints) + columns - 1) // columns
-    fig = Figure(figsize=(12, 2.9 * rows + 0.9))
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.09 + 0.12 / rows, top=0.93 - 0.08 / rows, wspace=0.3,
-                        hspace=0.45)
-    fig.suptitle(title)
-    lines = []
+COHORT_COLUMNS = 3
+
+
+def _cohort_row(torques: dict[str, tuple[np.ndarray, np.ndarray]], joints: tuple[str, ...],
+                colours: dict[str, str]) -> np.ndarray:
+    """One row of the cohort's torque figure drawn: a panel per joint of ``joints`` with a line
+    per recording (name -> (time from its start [s], torques (N, len(joints)) [N m]), NaN where
+    a recording lacks the joint), as an RGB array."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    figure = Figure(figsize=(12, 2.9), dpi=JOINTS_FIGURE_DPI)
+    canvas = FigureCanvasAgg(figure)
+    figure.subplots_adjust(left=0.06, right=0.99, bottom=0.2, top=0.88, wspace=0.3)
     for k, joint in enumerate(joints):
-        ax = fig.add_subplot(rows, columns, k + 1)
-        for name, series in torques.items():
-            if joint in series.names:
-                line, = ax.plot(series.time - series.time[0], 1e3 * series.column(joint), lw=1, label=name)
-                if k == 0:
-                    lines.append(line)
+        ax = figure.add_subplot(1, COHORT_COLUMNS, k + 1)
+        for name, (time, values) in torques.items():
+            if np.isfinite(values[:, k]).any():
+                ax.plot(time, 1e3 * values[:, k], lw=1, color=colours[name])
         ax.set_title(joint, y=1.0)  # (a fixed place: measuring the tick labels to place it costs a sixth)
         ax.set_xlabel("time from the start [s]")
         ax.set_ylabel("torque [N mm]")
         ax.xaxis.set_label_coords(0.5, -0.14)
         ax.locator_params(nbins=5)
         ax.grid(alpha=0.3)
-    fig.legend(handles=lines, loc="lower center", ncol=min(len(lines), 10), fontsize=7, frameon=False)
-    return fig
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def cohort_torques_pixels(torques: dict[str, TimeSeries], joints: tuple[str, ...], title: str) -> np.ndarray:
+    """One panel per joint (three to a row), one line per recording in one colour throughout:
+    torques in N mm against the time from each recording's start, the title above and one legend
+    beneath, as an RGB image. Drawn once per validation, in the main process after its workers,
+    so its time is wall time: a fixed layout, titles and x labels at fixed places. (Drawing the
+    second row in a forked process meanwhile saved 0.04 of 0.22 s: not worth a fork.)"""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.lines import Line2D
+
+    colours = {name: f"C{k % 10}" for k, name in enumerate(torques)}
+    rows = []
+    for first in range(0, len(joints), COHORT_COLUMNS):
+        row = tuple(joints[first:first + COHORT_COLUMNS])
+        data = {name: (series.time - series.time[0],
+                       np.column_stack([series.column(j) if j in series.names else np.full(len(series), np.nan)
+                                        for j in row]))
+                for name, series in torques.items()}
+        rows.append((data, row, colours))
+    drawn = [_cohort_row(*row) for row in rows]
+    header = Figure(figsize=(12, 0.45), dpi=JOINTS_FIGURE_DPI)
+    header.text(0.5, 0.5, title, ha="center", va="center", fontsize="large")
+    footer = Figure(figsize=(12, 0.35), dpi=JOINTS_FIGURE_DPI)
+    footer.legend(handles=[Line2D([], [], lw=1, color=colours[name], label=name) for name in torques],
+                  loc="center", ncol=max(1, min(len(torques), 10)), fontsize=7, frameon=False)
+    strips = []
+    for figure in (header, footer):
+        canvas = FigureCanvasAgg(figure)
+        canvas.draw()
+        strips.append(np.asarray(canvas.buffer_rgba())[..., :3])
+    return np.vstack([strips[0], *drawn, strips[1]])
+
+
+def save_cohort_torques(path: str | Path, torques: dict[str, TimeSeries], joints: tuple[str, ...], title: str
+                        ) -> None:
+    """:func:`cohort_torques_pixels` saved as a PNG, atomically."""
+    save_pixels(cohort_torques_pixels(torques, joints, title), path)
 
 
 def plot_torque_against_force(forces: np.ndarray, torques: np.ndarray, hand, title: str) -> Figure:

@@ -79,14 +79,13 @@ TORQUE_FIGURE_RECORDINGS = 50
 def _cohort_torques(ok: list[RecordingResult], out: Path) -> dict:
     """Each finished recording's torques as written (resumed ones too), and the figure of them,
     ``torques.png`` in ``out``; nothing when no recording finished."""
-    from handdyn.plots import plot_cohort_torques, save_figure
+    from handdyn.plots import save_cohort_torques
     from handdyn.timeseries import read_csv
 
     torques = {r.name: read_csv(out / r.name / "torques.csv", "N m") for r in ok[:TORQUE_FIGURE_RECORDINGS]
                if (out / r.name / "torques.csv").is_file()}
     if torques:
-        save_figure(plot_cohort_torques(torques, MEASURED_JOINTS, "RNEA joint torques, thumb and index"),
-                    out / "torques.png")
+        save_cohort_torques(out / "torques.png", torques, MEASURED_JOINTS, "RNEA joint torques, thumb and index")
     else:  # no recording ran: a figure left by an earlier run would not be this run's
         (out / "torques.png").unlink(missing_ok=True)
     return torques

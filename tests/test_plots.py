@@ -68,3 +68,22 @@ def test_a_panel_keeps_the_decorations_it_used_last():
         seen.append(panel.axes.get_ylim())
     assert len(panel.decorations) == _DECORATIONS_KEPT
     assert ("index_mcp", panel.axes.get_xlim(), seen[0]) in panel.decorations
+
+
+def test_a_recording_keeps_its_colour_in_the_cohort_figure():
+    """A recording without a joint keeps its colour in the other panels: orange, the second
+    recording's ("C1"), is absent from that joint's panel only (matplotlib's colour cycle per
+    panel gave the third recording orange there)."""
+    from handdyn.plots import cohort_torques_pixels
+
+    t = np.linspace(0.0, 3.0, 300)
+    joints = ("thumb_tmc", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip")
+    full = TimeSeries(t, 1e-3 * np.sin(np.outer(t, np.arange(1, 7))), joints, "N m")
+    lacking = TimeSeries(t + 5.0, 1e-3 * np.cos(np.outer(t, np.arange(1, 6))), joints[:5], "N m")
+    third = TimeSeries(t, 2e-3 * np.sin(np.outer(t, np.arange(2, 8))), joints, "N m")
+    pixels = cohort_torques_pixels({"a": full, "b": lacking, "c": third}, joints, "cohort")
+    orange = np.all(np.abs(pixels.astype(int) - (255, 127, 14)) < 8, axis=2)  # tab:orange
+    height, width = pixels.shape[:2]
+    rows, cols = np.nonzero(orange)
+    in_last_panel = (rows > height / 2) & (cols > 2 * width / 3) & (rows < height - 40)  # (above the legend)
+    assert orange.sum() > 500 and not in_last_panel.any()

@@ -78,8 +78,9 @@ def _pack(data) -> bytes:
 class _Track(AnimationTrack):
     """An animation track lowered as three.js's own KeyframeTrack JSON, flat ``times`` and
     ``values`` typed arrays (float32, which the viewer uses anyway), instead of meshcat's list of
-    one {time, value} object per frame: a fifth of the packing time, and the viewer's three.js
-    reads these arrays as they are (it builds them from the keys otherwise)."""
+    one {time, value} object per frame, whose building and packing took a third of an
+    animation's time; the viewer's three.js takes these arrays as they are (it builds them from
+    the keys otherwise)."""
 
     def __init__(self, name: str, jstype: str, values: np.ndarray):
         values = np.asarray(values, dtype=np.float32)
@@ -510,6 +511,8 @@ class HandViewer:
             resampled = np.column_stack([np.interp(frame_times, time, matrix[:, j]) for j in range(matrix.shape[1])])
             drawn = self.hands[name]
             paths, positions, rotations = drawn.poses(resampled)
+            if not paths:  # nothing of this hand moves
+                continue
             # x, y, z, w: three.js's order
             turns = Rotation.from_matrix(rotations.reshape(-1, 3, 3)).as_quat().reshape(len(paths), -1, 4)
             for path, position, quaternion in zip(paths, positions, turns):

@@ -261,12 +261,19 @@ def test_force_does_not_overwrite_a_passive_file_nobody_named(tmp_path):
 
 @pytest.mark.slow
 def test_two_concurrent_runs_into_one_folder_one_exits_2(tmp_path):
+    import signal
+
     data = lab(tmp_path, tuple(f"take{k}.csv" for k in range(6)))
     out = tmp_path / "out"
     first = subprocess.Popen([sys.executable, "-m", "handdyn", "validate", str(data), "--out", str(out), "--jobs", "1"],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     assert first.stdout.readline().startswith("[1/6]")
-    second = run("validate", data, "--out", out, "--force")
+    # Held still while the second run tries: the six takes would otherwise be done before it starts.
+    first.send_signal(signal.SIGSTOP)
+    try:
+        second = run("validate", data, "--out", out, "--force")
+    finally:
+        first.send_signal(signal.SIGCONT)
     assert one_line_exit_2(second) and f"pid {first.pid}" in second.stderr
     first.communicate(timeout=120)
     assert first.returncode == 0 and len(_summary(out)) == 36

@@ -8,6 +8,9 @@ Each check gives one-line findings; a recording with a finding is ``implausible`
   tolerance for skin-marker error), and the TMC excursion within Leon's range of the joint;
 - constancy of each rigid segment's length between two of its markers;
 - frame-to-frame jumps faster than a joint can move;
+- motion of every measured joint: the normalisation stretches each angle's range onto the
+  model's, so a joint that stays still (a hand at rest, a converter that animates the other hand)
+  would come out as a full movement made of marker noise;
 - conditioning of every flexion sign reference;
 - hand size against the model (the median ratio of the measured segment lengths to Table 1's);
 - the side the geometry says against the side the labels or ``--side`` say.
@@ -33,6 +36,9 @@ class Limits:
     max_angular_speed: float
     ill_conditioned_fraction: float
     hand_size: tuple[float, float]
+    min_motion_rad: float
+    motion_to_noise: float
+    motion_window_s: float
 
     @classmethod
     def from_config(cls, table, leon_range) -> Limits:
@@ -45,6 +51,9 @@ class Limits:
             max_angular_speed=float(table.max_angular_speed_rad_s),
             ill_conditioned_fraction=float(table.ill_conditioned_fraction),
             hand_size=(float(table.hand_size_ratio[0]), float(table.hand_size_ratio[1])),
+            min_motion_rad=float(np.radians(table.min_motion_deg)),
+            motion_to_noise=float(table.motion_to_noise),
+            motion_window_s=float(table.motion_window_s),
         )
 
 
@@ -58,10 +67,38 @@ def segment_lengths(builder, protocol) -> dict[str, np.ndarray]:
     return out
 
 
+def frame_noise(values: np.ndarray) -> float:
+    """The standard deviation of white noise on a signal, estimated from its second differences
+    (a smooth motion sampled at mocap rates hardly changes them): their median absolute value over
+    0.6745 (a normal's MAD) and over sqrt(6) (the second difference of white noise has 6 sigma^2)."""
+    second = np.diff(values, 2)
+    if second.size == 0:
+        return 0.0
+    return float(np.median(np.abs(second)) / 0.6745 / np.sqrt(6.0))
+
+
+def motion(values: np.ndarray, frame_rate: float, window_s: float) -> tuple[float, float]:
+    """How far a joint moves: the range of its moving average over ``window_s`` [rad], and the
+    noise left in that average (frame_noise / sqrt(window)) [rad]. The average keeps a hand's
+    movement and takes most of the marker noise out of the range (pure white noise gives a range
+    under 10 times what is left of it, at 30-360 Hz and 100-20 000 frames)."""
+    if values.size == 0:
+        return 0.0, 0.0
+    width = int(min(values.size, max(1, round(window_s * frame_rate))))
+    average = np.convolve(values, np.full(width, 1.0 / width), mode="valid")
+    return float(np.ptp(average)), frame_noise(values) / np.sqrt(width)
+
+
+def _too_little_motion(joint: str, values: np.ndarray, frame_rate: float, limits: Limits) -> str | None:
+    moved, noise = motion(values, frame_rate, limits.motion_window_s)
+    needed = max(limits.min_motion_rad, limits.motion_to_noise * noise)
+    return None if moved >= needed else f"{joint} {np.degrees(moved):.1f} deg ({np.degrees(needed):.1f} needed)"
+
+
 def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, model_lengths: dict[str, float],
           frame_rate: float, limits: Limits) -> list[str]:
     """The findings of every check (module docstring), one line each; none for a plausible hand."""
-    findings = []
+    findings, still = [], []
     angles = measured.angles
     for joint in angles.names:
         values = angles.column(joint)
@@ -81,11 +118,18 @@ def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, mo
             k = int(np.argmax(jump))
             findings.append(f"{joint} jumps {np.degrees(jump[k]):.0f} deg between frames {k} and {k + 1} "
                             f"(faster than {np.degrees(limits.max_angular_speed):.0f} deg/s: a swapped or lost marker?)")
+        short = _too_little_motion(joint, values, frame_rate, limits)
+        if short:
+            still.append(short)
         bad = measured.sign_conditioning.get(joint, 0.0)
         if bad > limits.ill_conditioned_fraction:
             axis = protocol.angles[joint].flexion_axis
             findings.append(f"{joint}: the flexion sign reference '{axis}' lies almost in the plane of the joint's "
                             f"segments in {100 * bad:.0f} % of the bent frames, so the sign is decided by noise")
+    if still:
+        findings.append(f"too little motion to stretch onto the model's range (a hand at rest?): {', '.join(still)} "
+                        f"(range of the {limits.motion_window_s:g} s average; at least "
+                        f"{np.degrees(limits.min_motion_rad):g} deg and {limits.motion_to_noise:g} x the noise left in it)")
     ratios = []
     for name, length in lengths.items():
         median = float(np.median(length))

@@ -88,6 +88,9 @@ class Plausibility:
     max_angular_speed_rad_s: float
     ill_conditioned_fraction: float
     hand_size_ratio: tuple[float, ...]
+    min_motion_deg: float
+    motion_to_noise: float
+    motion_window_s: float
 
 
 @dataclass(frozen=True)

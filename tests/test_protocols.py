@@ -279,3 +279,54 @@ def test_the_tmc_angle_is_unwrapped_across_plus_minus_180_degrees():
     angle = protocol_angles(builder, protocol, np.arange(n) / 100.0, ["thumb_tmc"]).angles.column("thumb_tmc")
     assert np.abs(np.diff(angle)).max() < np.radians(1.0)
     assert np.abs(np.angle(np.exp(1j * (angle - truth)))).max() < 1e-12 and np.ptp(angle) == pytest.approx(np.radians(20))
+
+
+def test_motion_is_the_range_of_the_moving_average_and_noise_comes_from_second_differences():
+    from handdyn.plausibility import frame_noise, motion
+
+    rate, window = 120.0, 0.25
+    t = np.arange(2400) / rate
+    sine = 0.5 * np.sin(2 * np.pi * 0.5 * t)
+    moved, left = motion(sine, rate, window)
+    # A box average over W passes a sine of frequency f with gain sin(pi f W) / (pi f W).
+    x = np.pi * 0.5 * window
+    assert moved == pytest.approx(2 * 0.5 * np.sin(x) / x, rel=2e-3)
+    noise = np.random.default_rng(3).normal(0.0, 0.01, t.size)
+    assert frame_noise(sine + noise) == pytest.approx(0.01, rel=0.05)
+    assert motion(sine + noise, rate, window)[1] == pytest.approx(0.01 / np.sqrt(30), rel=0.05)
+
+
+@pytest.mark.parametrize("jitter_mm", [0.0, 0.1])
+def test_a_hand_at_rest_is_implausible_with_or_without_marker_jitter(tmp_path, jitter_mm):
+    header, rows = motive_rows()
+    markers = [k for k, name in enumerate(names_row(header)) if name.startswith("Hand:")]
+    rng = np.random.default_rng(7)
+    first = rows[0]
+    for row in rows:  # every marker held where it was in the first frame
+        for k in markers:
+            if row[k]:
+                row[k] = f"{float(first[k]) + rng.normal(0.0, jitter_mm):.6f}"
+    measured = measure(read_recording(write_motive(tmp_path / "rest.csv", header, rows)), load_protocol("paper"),
+                       limits=_limits())
+    still = [f for f in measured.findings if f.startswith("too little motion")]
+    assert len(still) == 1
+    for joint in ("thumb_tmc", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"):
+        assert f"{joint} " in still[0]
+    moving = measure(read_recording(SUBJECT), load_protocol("paper"), limits=_limits())
+    assert not [f for f in moving.findings if f.startswith("too little motion")]
+
+
+def test_a_hand_at_rest_is_refused_by_validate_with_exit_2(tmp_path):
+    header, rows = motive_rows()
+    markers = [k for k, name in enumerate(names_row(header)) if name.startswith("Hand:")]
+    for row in rows:
+        for k in markers:
+            if row[k]:
+                row[k] = rows[0][k]
+    data = tmp_path / "lab"
+    data.mkdir()
+    write_motive(data / "rest.csv", header, rows)
+    done = cli("validate", data, "--out", tmp_path / "out")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "too little motion" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert ",implausible," in (tmp_path / "out" / "summary.csv").read_text()

@@ -187,3 +187,21 @@ def test_gait_markers_mapped_onto_the_hand_are_implausible(tmp_path):
     assert "IMPLAUSIBLE" in done.stdout
     assert len(done.stderr.strip().splitlines()) == 1 and "implausible: " in done.stderr and "None" not in done.stderr
     assert not (tmp_path / "out" / "gait").exists()
+
+
+def test_validate_runs_the_moving_right_hand_and_refuses_the_left_one_at_rest(tmp_path):
+    data = tmp_path / "lab"
+    data.mkdir()
+    (data / "take.c3d").symlink_to(SKELETON)
+    right = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
+                            "--side", "right", "--out", str(tmp_path / "right")], capture_output=True, text=True, cwd=ROOT)
+    assert right.returncode == 0, right.stderr
+    # The converter animated the right hand only: every left-hand angle is the same in all 412 frames.
+    left_angles = measure(read_recording(SKELETON), load_protocol("skeleton"), side="left").raw
+    assert np.ptp(left_angles.values, axis=0).max() < 1e-9
+    left = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
+                           "--side", "left", "--out", str(tmp_path / "left")], capture_output=True, text=True, cwd=ROOT)
+    assert left.returncode == 2 and "Traceback" not in left.stderr
+    assert len(left.stderr.strip().splitlines()) == 1 and "too little motion" in left.stderr
+    summary = (tmp_path / "left" / "summary.csv").read_text()
+    assert ",implausible," in summary and ",ok," not in summary

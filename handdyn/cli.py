@@ -408,7 +408,7 @@ def cmd_angles(args) -> int:
     config = _measurement_config(args)
     protocol = load_protocol(config.processing.protocol)
     mapping = resolve_mapping(args.markers, Path(args.recording).parent, tuple(protocol.markers))
-    measurement = measure_file(args.recording, config, mapping)
+    measurement = measure_file(args.recording, config, mapping, require_motion=False)  # nothing normalised here
     if measurement.findings and not args.accept_implausible:
         raise InputError("implausible: " + "; ".join(measurement.findings) + " (--accept-implausible to write anyway)",
                          path=args.recording)

@@ -343,6 +343,9 @@ def ik_from_recording(
     from handdyn.recordings import as_recording, read_recording
 
     recording = as_recording(path)
+    if smoothing_p is not None and recording.n_frames < 5:
+        raise InputError(f"{recording.n_frames} frames: the smoothing spline needs at least 5 (--no-smoothing fits "
+                         "the frames as they are)", path=str(recording.path))
     if protocol not in (None, "paper") and marker_set is None:
         marker_set = packaged_marker_set(protocol)
     solver, raw = _found(hand, recording, mapping, marker_set, protocol if protocol != "paper" else None, side)

@@ -22,6 +22,9 @@ from handdyn.side import SIDE_OPTIONS, chirality, mirror, side_from_geometry
 from handdyn.signals import SmoothingSpline, butterworth_lowpass
 from handdyn.timeseries import TimeSeries
 
+# The quintic spline of the angles' derivatives needs six samples (the smoothing spline five).
+MIN_FRAMES = 6
+
 
 @dataclass(frozen=True)
 class Smoothing:
@@ -95,8 +98,11 @@ def measure(
 ) -> Measurement:
     """Measure one recording (module docstring). ``joints``: only these (default: all the protocol
     defines). Raises InputError when no angle can be computed, naming every missing marker."""
-    found: FoundMarkers = find_protocol_markers(recording, protocol, mapping, side)
     where = str(recording.path)
+    if recording.n_frames < MIN_FRAMES:
+        raise InputError(f"{recording.n_frames} frames: the smoothing and the derivatives of the angles need at "
+                         f"least {MIN_FRAMES}", path=where)
+    found: FoundMarkers = find_protocol_markers(recording, protocol, mapping, side)
     for name in [n for n, xyz in found.positions.items() if not np.isfinite(xyz).all(axis=1).any()]:
         found.missing[name] = found.labels.pop(name)
         del found.positions[name]

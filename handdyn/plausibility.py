@@ -39,6 +39,7 @@ class Limits:
     min_motion_rad: float
     motion_to_noise: float
     motion_window_s: float
+    require_motion: bool = True  # off where nothing is normalised (``handdyn angles``)
 
     @classmethod
     def from_config(cls, table, leon_range) -> Limits:
@@ -118,7 +119,7 @@ def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, mo
             k = int(np.argmax(jump))
             findings.append(f"{joint} jumps {np.degrees(jump[k]):.0f} deg between frames {k} and {k + 1} "
                             f"(faster than {np.degrees(limits.max_angular_speed):.0f} deg/s: a swapped or lost marker?)")
-        short = _too_little_motion(joint, values, frame_rate, limits)
+        short = _too_little_motion(joint, values, frame_rate, limits) if limits.require_motion else None
         if short:
             still.append(short)
         bad = measured.sign_conditioning.get(joint, 0.0)
@@ -126,7 +127,11 @@ def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, mo
             axis = protocol.angles[joint].flexion_axis
             findings.append(f"{joint}: the flexion sign reference '{axis}' lies almost in the plane of the joint's "
                             f"segments in {100 * bad:.0f} % of the bent frames, so the sign is decided by noise")
-    if still:
+    duration = angles.values.shape[0] / frame_rate
+    if limits.require_motion and duration < limits.motion_window_s:
+        findings.append(f"the recording lasts {duration:.3g} s, less than the {limits.motion_window_s:g} s over which "
+                        f"its motion is measured: too short for a movement")
+    elif still:
         findings.append(f"too little motion to stretch onto the model's range (a hand at rest?): {', '.join(still)} "
                         f"(range of the {limits.motion_window_s:g} s average; at least "
                         f"{np.degrees(limits.min_motion_rad):g} deg and {limits.motion_to_noise:g} x the noise left in it)")

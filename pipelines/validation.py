@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import csv
 import time as clock
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,12 +71,16 @@ def measurement_options(config: ValidationConfig) -> dict:
     }
 
 
-def measure_file(path, config: ValidationConfig, mapping: dict[str, str] | None = None) -> Measurement:
+def measure_file(path, config: ValidationConfig, mapping: dict[str, str] | None = None, *,
+                 require_motion: bool = True) -> Measurement:
     """Steps 1-5 for one recording (a file, or a Recording already read): read -> markers by
     protocol -> gaps -> side -> raw angles -> plausibility -> smoothing (handdyn.measure). Times
-    are the recording's own."""
+    are the recording's own. ``require_motion``: refuse joints that do not move, which the
+    validation's normalisation would stretch onto the model's range."""
     protocol = load_protocol(config.processing.protocol)
-    return measure(as_recording(path), protocol, mapping, **measurement_options(config))
+    options = measurement_options(config)
+    options["limits"] = replace(options["limits"], require_motion=require_motion)
+    return measure(as_recording(path), protocol, mapping, **options)
 
 
 def smoothed_angles(
@@ -296,7 +300,8 @@ def validate_recording(hand: Hand, path: Path, config: ValidationConfig, mapping
             if config.output.muscles:
                 result.take_muscles(muscle_run(run))
     except HanddynError as error:
-        result.error = str(error)
+        message = str(error)  # a simulation's error does not know which file it came from
+        result.error = message if str(path) in message else f"{path}: {message}"
     result.seconds = clock.perf_counter() - start
     return result
 

@@ -330,3 +330,30 @@ def test_a_hand_at_rest_is_refused_by_validate_with_exit_2(tmp_path):
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "too little motion" in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert ",implausible," in (tmp_path / "out" / "summary.csv").read_text()
+
+
+def test_a_recording_of_four_frames_is_refused_and_one_shorter_than_a_movement_is_implausible(tmp_path):
+    header, rows = motive_rows()
+    for frames, status, message in ((4, "failed", "4 frames: the smoothing and the derivatives of the angles need "
+                                                  "at least 6"),
+                                    (12, "implausible", "the recording lasts 0.1 s, less than the 0.25 s")):
+        data = tmp_path / f"lab{frames}"
+        data.mkdir()
+        write_motive(data / "short.csv", header, rows[300:300 + frames])
+        done = cli("validate", data, "--out", tmp_path / f"out{frames}")
+        assert done.returncode == 2 and "Traceback" not in done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1 and message in done.stderr, done.stderr
+        assert f",{status}," in (tmp_path / f"out{frames}" / "summary.csv").read_text()
+
+
+def test_angles_of_a_hand_at_rest_are_written_since_nothing_is_normalised(tmp_path):
+    header, rows = motive_rows()
+    markers = [k for k, name in enumerate(names_row(header)) if name.startswith("Hand:")]
+    for row in rows:
+        for k in markers:
+            if row[k]:
+                row[k] = rows[0][k]
+    done = cli("angles", write_motive(tmp_path / "rest.csv", header, rows), "--out", tmp_path / "angles.csv")
+    assert done.returncode == 0, done.stderr
+    angles = np.genfromtxt(tmp_path / "angles.csv", delimiter=",", names=True)
+    assert np.ptp(angles["index_pip"]) < 1e-9

@@ -28,6 +28,8 @@ def files(tmp_path_factory):
     marker = ["thumb_tmc_marker", "thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"]
     handdyn.TimeSeries(t, np.outer(s, [-1.3, 0.2, 0.1, 0.6, 0.7, 0.5]), marker, "rad").write_csv(folder / "marker.csv")
     (folder / "existing.csv").write_text("keep me\n")
+    sample = (ROOT / "data" / "subject1.csv").read_text().splitlines()
+    (folder / "three_frames.csv").write_text("\n".join(sample[:7 + 3]) + "\n")  # a Motive header, 3 frames
     (folder / "a_folder").mkdir()
     (folder / "bad.urdf").write_text("<robot name='x'><link name='a'/><joint name='j' type='revolute'>"
                                      "<parent link='a'/><child link='b'/></joint><link name='b'/></robot>")
@@ -63,6 +65,12 @@ CASES = {
                             "existing.csv: is a file, expected a folder of recordings"),
     "a folder for an output file": (["simulate", "{f}/torques.csv", "--out", "{f}/a_folder", "--force"],
                                     "a_folder: is a folder, expected a file path"),
+    "too few frames to smooth the angles": (["angles", "{f}/three_frames.csv", "--out", "{f}/o.csv"],
+                                            "three_frames.csv: 3 frames: the smoothing and the derivatives of the "
+                                            "angles need at least 6"),
+    "too few frames to smooth the markers": (["ik", "{f}/three_frames.csv", "--out", "{f}/o.csv"],
+                                             "three_frames.csv: 3 frames: the smoothing spline needs at least 5 "
+                                             "(--no-smoothing"),
     "urdfdom's messages folded into the line": (["--urdf", "{f}/bad.urdf", "info"],
                                                 "not a URDF Pinocchio can load (Joint [j] is of type REVOLUTE but it "
                                                 "does not specify limits)"),

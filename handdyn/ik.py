@@ -298,24 +298,37 @@ def check_fit(result: IKResult, recording_frames: np.ndarray, limit_m: float = R
 
 def _found(hand, recording, mapping, marker_set, protocol=None, side="auto"):
     """The solver and the recording's markers: the paper's by label, or a protocol's (its labels,
-    ``{Side}`` expanded; a left hand mirrored onto the right-hand model)."""
+    ``{Side}`` expanded); a left hand (``side``, or for ``auto`` the marker geometry, else the
+    labels) mirrored onto the right-hand model, as the marker angles do (handdyn.measure)."""
     from handdyn.markerset import find_markers
-
-    solver = MarkerIK(hand, marker_set)
-    if protocol is None:
-        return solver, find_markers(recording, mapping, names=tuple(solver.names))
     from handdyn.protocols import find_protocol_markers, load_protocol, missing_message
     from handdyn.side import mirror
 
-    chosen = load_protocol(protocol)
-    found = find_protocol_markers(recording, chosen, mapping, side)
-    lacking = [n for n in solver.names if n not in found.positions]
-    if lacking:
-        raise InputError(missing_message(chosen, found) or f"the marker set needs {', '.join(lacking)}",
-                         path=str(recording.path))
-    markers = {n: found.positions[n] for n in solver.names}
-    hand_side = side if side in ("left", "right") else found.side_from_labels
+    solver = MarkerIK(hand, marker_set)
+    if protocol is None:
+        chosen = load_protocol("paper")
+        markers, labels_side = find_markers(recording, mapping, names=tuple(solver.names)), None
+    else:
+        chosen = load_protocol(protocol)
+        found = find_protocol_markers(recording, chosen, mapping, side)
+        lacking = [n for n in solver.names if n not in found.positions]
+        if lacking:
+            raise InputError(missing_message(chosen, found) or f"the marker set needs {', '.join(lacking)}",
+                             path=str(recording.path))
+        markers, labels_side = {n: found.positions[n] for n in solver.names}, found.side_from_labels
+    hand_side = side if side in ("left", "right") else _side_of(chosen, markers) or labels_side
     return solver, (mirror(markers) if hand_side == "left" else markers)
+
+
+def _side_of(protocol, markers: dict) -> str | None:
+    """The side the markers' geometry says (handdyn.side), or None where it cannot say."""
+    from handdyn.protocols import PointBuilder
+    from handdyn.side import chirality, side_from_geometry
+
+    try:
+        return side_from_geometry(chirality(PointBuilder(protocol, markers), protocol))[0]
+    except KeyError:  # a chirality marker is not in the marker set
+        return None
 
 
 def ik_from_recording(
@@ -355,7 +368,7 @@ def ik_from_recording(
         scale = solver.subject_scale(markers) if scale_to_subject else 1.0
         result = replace(solver.solve(markers, time, scale), solver=solver, fitted_markers=markers)
         if not accept_residual:
-            check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(path))
+            check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(recording.path))
         return result
     from handdyn.calibration import calibrate
 
@@ -375,5 +388,5 @@ def ik_from_recording(
     fitted = MarkerIK(hand, subject.markers, urdf_text=subject.urdf(2 if TMC_FLEXION in hand.joint_names else 1))
     result = replace(fitted.solve(markers, time), calibration=subject, solver=fitted, fitted_markers=markers)
     if not accept_residual:
-        check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(path))
+        check_fit(result, recording.frames, residual_limit_m, residual_fraction, str(recording.path))
     return result

@@ -106,7 +106,7 @@ class _Panel:
 class _Header:
     """The strip above the panels: the figure's title and its one legend."""
 
-    def __init__(self, width_in: float, height_in: float, dpi: int):
+    def __init__(self, width_in: float, height_in: float, dpi: int, labels: tuple[str, str]):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.lines import Line2D
 
@@ -114,8 +114,8 @@ class _Header:
         self.canvas = FigureCanvasAgg(self.figure)
         # The title above, the legend beneath it: a recording's name can be as long as the row.
         self.title = self.figure.text(0.5, 0.72, "", ha="center", va="center", fontsize="large", animated=True)
-        handles = [Line2D([], [], color="tab:blue", label="expected"),
-                   Line2D([], [], color="tab:red", linestyle="--", label="obtained")]
+        handles = [Line2D([], [], color="tab:blue", label=labels[0]),
+                   Line2D([], [], color="tab:red", linestyle="--", label=labels[1])]
         self.figure.legend(handles=handles, loc="center", bbox_to_anchor=(0.5, 0.24), ncol=2, fontsize=8,
                            frameon=False)
         self.canvas.draw()
@@ -132,13 +132,16 @@ JOINTS_FIGURE_DPI = 110
 _PANEL_SIZE_IN = (4.0, 2.9)
 _HEADER_HEIGHT_IN = 0.6
 _DECORATIONS_KEPT = 8  # per panel position (0.56 MB each): a worker keeps 40 MB at most
-_JOINTS_FIGURES: dict[int, tuple[_Header, list[_Panel]]] = {}
+_JOINTS_PANELS: dict[int, list[_Panel]] = {}
+_JOINTS_HEADERS: dict[tuple[int, tuple[str, str]], _Header] = {}
+EXPECTED_OBTAINED = ("expected", "obtained")
 
 
-def joints_figure_pixels(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...], title: str) -> np.ndarray:
+def joints_figure_pixels(expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...], title: str,
+                         labels: tuple[str, str] = EXPECTED_OBTAINED) -> np.ndarray:
     """One panel per joint, side by side: expected (solid) and obtained (dashed) angle in
     degrees against the time from the first sample (the title says when that is), as an RGB
-    image (H, W, 3).
+    image (H, W, 3); ``labels`` name the two lines in the legend.
 
     Made for many figures of one kind (a folder of recordings): each panel position keeps the
     pixels of its decorations (frame, grid, ticks, labels, title) per distinct title and
@@ -146,11 +149,12 @@ def joints_figure_pixels(expected: TimeSeries, obtained: TimeSeries, joints: tup
     matplotlib draw, so a figure whose panels were all seen before costs a quarter of a full
     draw. The pixels are a full draw's but where a line meets the frame (drawn beneath the line
     here, above it in a full draw; tested)."""
-    if len(joints) not in _JOINTS_FIGURES:
-        width, height = _PANEL_SIZE_IN
-        _JOINTS_FIGURES[len(joints)] = (_Header(width * len(joints), _HEADER_HEIGHT_IN, JOINTS_FIGURE_DPI),
-                                        [_Panel(width, height, JOINTS_FIGURE_DPI) for _ in joints])
-    header, panels = _JOINTS_FIGURES[len(joints)]
+    width, height = _PANEL_SIZE_IN
+    if len(joints) not in _JOINTS_PANELS:
+        _JOINTS_PANELS[len(joints)] = [_Panel(width, height, JOINTS_FIGURE_DPI) for _ in joints]
+    if (len(joints), labels) not in _JOINTS_HEADERS:
+        _JOINTS_HEADERS[len(joints), labels] = _Header(width * len(joints), _HEADER_HEIGHT_IN, JOINTS_FIGURE_DPI, labels)
+    header, panels = _JOINTS_HEADERS[len(joints), labels], _JOINTS_PANELS[len(joints)]
     start = expected.time[0]
     drawn = [panel.pixels(joint, (expected.time - start, np.degrees(expected.column(joint))),
                           (obtained.time - start, np.degrees(obtained.column(joint))))
@@ -159,9 +163,9 @@ def joints_figure_pixels(expected: TimeSeries, obtained: TimeSeries, joints: tup
 
 
 def save_joints_figure(path: str | Path, expected: TimeSeries, obtained: TimeSeries, joints: tuple[str, ...],
-                       title: str) -> None:
+                       title: str, labels: tuple[str, str] = EXPECTED_OBTAINED) -> None:
     """:func:`joints_figure_pixels` saved as a PNG, atomically."""
-    save_pixels(joints_figure_pixels(expected, obtained, joints, title), path)
+    save_pixels(joints_figure_pixels(expected, obtained, joints, title, labels), path)
 
 
 def save_pixels(pixels: np.ndarray, path: str | Path) -> None:

@@ -236,15 +236,19 @@ class IKAngles:
     difference_deg: dict[str, float]
 
 
-def ik_angles(hand: Hand, recording: Recording, mapping: dict | None, processing, plane: TimeSeries) -> IKAngles:
-    """Raw markers -> IK angles -> the paper's smoothing spline, as the plane method does."""
-    ik = ik_from_recording(hand, recording, mapping, None, smoothing_p=None)
+def ik_angles(hand: Hand, recording: Recording, mapping: dict | None, processing, plane: TimeSeries,
+              side: str) -> IKAngles:
+    """Raw markers -> IK on the subject's calibrated hand (handdyn.calibration, as ``handdyn ik``)
+    -> the paper's smoothing spline, as the plane method does. The recording's protocol and the
+    side its measurement found; a fit above 10 mm RMS is an error."""
+    ik = ik_from_recording(hand, recording, mapping, None, smoothing_p=None, calibration=True, accept_residual=False,
+                           protocol=processing.protocol, side=side)
     time = ik.angles.time
     smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), processing.smoothing_p,
                              normalize=processing.normalize_abscissa)(time)
     angles = TimeSeries(time, smooth, MEASURED_JOINTS, "rad")
     difference = {joint: float(np.degrees(np.sqrt(np.mean((angles.column(joint) - plane.column(joint)) ** 2))))
-                  for joint in MEASURED_JOINTS}
+                  for joint in MEASURED_JOINTS if joint in plane.names}
     return IKAngles(angles, plane, float(np.median(ik.rms_error)), difference)
 
 
@@ -289,7 +293,7 @@ def validate_recording(hand: Hand, path: Path, config: ValidationConfig, mapping
         if result.ok:
             angles = measurement.angles
             if processing.method == "ik":
-                ik = ik_angles(hand, recording, mapping, processing, angles)
+                ik = ik_angles(hand, recording, mapping, processing, angles, measurement.side)
                 result.take_ik(ik)
                 angles = ik.angles
             expected = expected_from_angles(hand, angles, processing.from_posture, processing.to_posture)
@@ -324,8 +328,10 @@ def write_recording_outputs(hand: Hand, result: RecordingResult, out: Path, expo
                    title=f"handdyn validation, {result.name}: expected (opaque) vs simulated (translucent)")
     if result.plane_angles is not None:
         for_file(result.plane_angles).write_csv(folder / "plane_angles.csv")
-        save_joints_figure(folder / "methods.png", result.plane_angles, angles, MEASURED_JOINTS,
-                           f"{result.name}: plane projection (blue) vs inverse kinematics (red)")
+        compared = tuple(j for j in MEASURED_JOINTS if j in result.plane_angles.names)  # a skeleton has no TMC angle
+        save_joints_figure(folder / "methods.png", result.plane_angles, angles, compared,
+                           f"{result.name}: the paper's plane projection vs inverse kinematics",
+                           ("plane projection", "inverse kinematics"))
     if result.muscles is not None:
         from handdyn.pipelines.muscles import write_muscle_files
 

@@ -177,7 +177,8 @@ def write_folder_report(results: list[RecordingResult], config: ValidationConfig
                       "projection's TMC angle is measured from a different zero (Barroso's frame), so its "
                       "difference is mostly an offset; the simulation uses the inverse-kinematics angles."),
             table(["recording"] + list(MEASURED_JOINTS) + ["IK marker error [mm]"],
-                  [[r.name] + [f"{r.method_difference_deg[j]:.2f}" for j in MEASURED_JOINTS]
+                  [[r.name] + [f"{r.method_difference_deg[j]:.2f}" if j in r.method_difference_deg else "-"
+                               for j in MEASURED_JOINTS]
                    + [f"{1e3 * r.ik_rms_error_m:.2f}"] for r in compared]),
         ]))
     sections.append(("Side, plausibility and smoothing", [

@@ -85,3 +85,24 @@ def test_the_skeleton_fits_after_calibration(hand, side):
     result = ik_from_recording(hand, RECORDINGS / "rosemotion_SeanR06_Take_001.c3d", protocol="skeleton", side=side,
                                calibration=True, accept_residual=False)
     assert np.sqrt(np.mean(result.rms_error ** 2)) <= 3e-3
+
+
+@pytest.mark.slow
+def test_validate_by_ik_recovers_an_independent_hand_that_the_plane_projection_misses(tmp_path):
+    """The independent hand as a TRC file through ``handdyn validate --method ik``: the calibrated
+    IK's smoothed angles within 2 degrees RMS of the truth at every flexion joint, where the
+    plane projection of the skin markers is 19 degrees off at the thumb MCP (and the uniformly
+    scaled model, before the IK was calibrated here, 30)."""
+    from handdyn.opensim import write_trc
+
+    time, take, truth = synthetic_hand.markers()
+    (tmp_path / "lab").mkdir()
+    write_trc(tmp_path / "lab" / "take.trc", time, take, synthetic_hand.RATE)
+    done = _cli("validate", tmp_path / "lab", "--method", "ik", "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    ik = np.genfromtxt(tmp_path / "out" / "take" / "angles.csv", delimiter=",", names=True)
+    plane = np.genfromtxt(tmp_path / "out" / "take" / "plane_angles.csv", delimiter=",", names=True)
+    rms = lambda angles, joint: float(np.degrees(np.sqrt(np.mean((angles[joint] - truth[joint]) ** 2))))
+    for joint in ("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"):
+        assert rms(ik, joint) < 2.0, (joint, rms(ik, joint))
+    assert rms(plane, "thumb_mcp") > 10.0

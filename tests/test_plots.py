@@ -45,9 +45,9 @@ def test_the_joints_figure_shows_each_joint_in_degrees_from_the_segment_start():
     series = TimeSeries(t, angles, ("index_mcp", "index_pip"), "rad")
     pixels = joints_figure_pixels(series, series, series.names, "take")
     assert pixels.ndim == 3 and pixels.shape[2] == 3 and pixels.shape[1] == 2 * 440
-    from handdyn.plots import _JOINTS_FIGURES
+    from handdyn.plots import _JOINTS_PANELS
 
-    panels = _JOINTS_FIGURES[2][1]
+    panels = _JOINTS_PANELS[2]
     for panel, peak in zip(panels, (30, 60)):
         x, y = panel.solid.get_data()
         assert x[0] == 0.0 and np.isclose(x[-1], 4.0)  # time from the segment's first sample

@@ -357,3 +357,21 @@ def test_angles_of_a_hand_at_rest_are_written_since_nothing_is_normalised(tmp_pa
     assert done.returncode == 0, done.stderr
     angles = np.genfromtxt(tmp_path / "angles.csv", delimiter=",", names=True)
     assert np.ptp(angles["index_pip"]) < 1e-9
+
+
+@pytest.mark.slow
+def test_the_ik_method_takes_the_side_the_measurement_found(tmp_path):
+    data = tmp_path / "lab"
+    data.mkdir()
+    _mirrored(data)
+    done = cli("validate", data, "--out", tmp_path / "out", "--method", "ik")
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.DictReader(open(tmp_path / "out" / "summary.csv")))
+    assert {r["side"] for r in rows} == {"left"} and {r["status"] for r in rows} == {"ok"}
+    # The IK of the mirrored left hand gives the right hand's angles: the same motion.
+    right = cli("validate", SUBJECT.parent, "--out", tmp_path / "right", "--method", "ik")
+    assert right.returncode == 0, right.stderr
+    mirrored = np.genfromtxt(tmp_path / "out" / "left" / "angles.csv", delimiter=",", names=True)
+    original = np.genfromtxt(tmp_path / "right" / "subject1" / "angles.csv", delimiter=",", names=True)
+    for joint in ("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"):
+        assert np.degrees(np.abs(mirrored[joint] - original[joint]).max()) < 0.5, joint

@@ -205,3 +205,21 @@ def test_validate_runs_the_moving_right_hand_and_refuses_the_left_one_at_rest(tm
     assert len(left.stderr.strip().splitlines()) == 1 and "too little motion" in left.stderr
     summary = (tmp_path / "left" / "summary.csv").read_text()
     assert ",implausible," in summary and ",ok," not in summary
+
+
+@pytest.mark.slow
+def test_the_ik_method_runs_on_the_skeleton_with_its_protocol_and_side(tmp_path):
+    data = tmp_path / "lab"
+    data.mkdir()
+    (data / "take.c3d").symlink_to(SKELETON)
+    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
+                           "--side", "right", "--method", "ik", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    summary = (tmp_path / "out" / "summary.csv").read_text()
+    assert ",right,index_pip," in summary and ",ok," in summary
+    assert (tmp_path / "out" / "take" / "methods.png").is_file()
+    ik = np.genfromtxt(tmp_path / "out" / "take" / "angles.csv", delimiter=",", names=True)
+    plane = np.genfromtxt(tmp_path / "out" / "take" / "plane_angles.csv", delimiter=",", names=True)
+    # The PIP is a hinge in both the skeleton and the model: the two methods agree there.
+    assert np.degrees(np.sqrt(np.mean((ik["index_pip"] - plane["index_pip"]) ** 2))) < 5.0

@@ -96,6 +96,20 @@ def _too_little_motion(joint: str, values: np.ndarray, frame_rate: float, limits
     return None if moved >= needed else f"{joint} {np.degrees(moved):.1f} deg ({np.degrees(needed):.1f} needed)"
 
 
+# A hand read in the wrong length unit is off by one of these factors (name of the unit it is probably in,
+# given how it was read): about 1000, 10, 100 too large or too small.
+_UNIT_SLIPS = ((1000.0, "millimetres read as metres"), (100.0, "centimetres read as metres"),
+               (10.0, "millimetres read as centimetres"), (1e-3, "metres read as millimetres"),
+               (1e-2, "metres read as centimetres"), (0.1, "centimetres read as millimetres"))
+
+
+def _units_hint(ratio: float) -> str:
+    for factor, slip in _UNIT_SLIPS:
+        if 0.6 * factor <= ratio <= 1.6 * factor:
+            return f" (about {factor:g} x: {slip}? check the file's length unit)"
+    return ""
+
+
 def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, model_lengths: dict[str, float],
           frame_rate: float, limits: Limits) -> list[str]:
     """The findings of every check (module docstring), one line each; none for a plausible hand."""
@@ -150,6 +164,6 @@ def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, mo
         ratio = float(np.median(ratios))
         lo, hi = limits.hand_size
         if not lo <= ratio <= hi:
-            findings.append(f"hand size {ratio:.2f} x the model's (median over {len(ratios)} segments), outside "
-                            f"{lo:g}-{hi:g}: not a hand, or the units are wrong")
+            findings.append(f"hand size {ratio:.4g} x the model's (median over {len(ratios)} segments), outside "
+                            f"{lo:g}-{hi:g}: not a hand, or the units are wrong{_units_hint(ratio)}")
     return findings

@@ -375,3 +375,16 @@ def test_the_ik_method_takes_the_side_the_measurement_found(tmp_path):
     original = np.genfromtxt(tmp_path / "right" / "subject1" / "angles.csv", delimiter=",", names=True)
     for joint in ("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"):
         assert np.degrees(np.abs(mirrored[joint] - original[joint]).max()) < 0.5, joint
+
+
+@pytest.mark.parametrize("declared, slip", [("Meters", "millimetres read as metres"),
+                                            ("Centimeters", "millimetres read as centimetres")])
+def test_millimetres_declared_as_another_unit_are_named_as_such(tmp_path, declared, slip):
+    header, rows = motive_rows()
+    header[0] = header[0].replace("Length Units,Millimeters", f"Length Units,{declared}")
+    from handdyn.pipelines.validation import load_config, measurement_options
+
+    measured = measure(read_recording(write_motive(tmp_path / "take.csv", header, rows)), load_protocol("paper"),
+                       **measurement_options(load_config()))
+    size = [f for f in measured.findings if f.startswith("hand size")]
+    assert len(size) == 1 and slip in size[0], measured.findings

@@ -296,17 +296,23 @@ def test_motion_is_the_range_of_the_moving_average_and_noise_comes_from_second_d
     assert motion(sine + noise, rate, window)[1] == pytest.approx(0.01 / np.sqrt(30), rel=0.05)
 
 
-@pytest.mark.parametrize("jitter_mm", [0.0, 0.1])
-def test_a_hand_at_rest_is_implausible_with_or_without_marker_jitter(tmp_path, jitter_mm):
+def _at_rest(path, jitter_mm: float = 0.0):
+    """The sample take with every marker held where it was in the first frame (plus Gaussian
+    jitter of ``jitter_mm`` per coordinate), written to ``path``."""
     header, rows = motive_rows()
     markers = [k for k, name in enumerate(names_row(header)) if name.startswith("Hand:")]
     rng = np.random.default_rng(7)
     first = rows[0]
-    for row in rows:  # every marker held where it was in the first frame
+    for row in rows:
         for k in markers:
             if row[k]:
                 row[k] = f"{float(first[k]) + rng.normal(0.0, jitter_mm):.6f}"
-    measured = measure(read_recording(write_motive(tmp_path / "rest.csv", header, rows)), load_protocol("paper"),
+    return write_motive(path, header, rows)
+
+
+@pytest.mark.parametrize("jitter_mm", [0.0, 0.1])
+def test_a_hand_at_rest_is_implausible_with_or_without_marker_jitter(tmp_path, jitter_mm):
+    measured = measure(read_recording(_at_rest(tmp_path / "rest.csv", jitter_mm)), load_protocol("paper"),
                        limits=_limits())
     still = [f for f in measured.findings if f.startswith("too little motion")]
     assert len(still) == 1
@@ -317,15 +323,9 @@ def test_a_hand_at_rest_is_implausible_with_or_without_marker_jitter(tmp_path, j
 
 
 def test_a_hand_at_rest_is_refused_by_validate_with_exit_2(tmp_path):
-    header, rows = motive_rows()
-    markers = [k for k, name in enumerate(names_row(header)) if name.startswith("Hand:")]
-    for row in rows:
-        for k in markers:
-            if row[k]:
-                row[k] = rows[0][k]
     data = tmp_path / "lab"
     data.mkdir()
-    write_motive(data / "rest.csv", header, rows)
+    _at_rest(data / "rest.csv")
     done = cli("validate", data, "--out", tmp_path / "out")
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "too little motion" in done.stderr and len(done.stderr.strip().splitlines()) == 1
@@ -347,13 +347,7 @@ def test_a_recording_of_four_frames_is_refused_and_one_shorter_than_a_movement_i
 
 
 def test_angles_of_a_hand_at_rest_are_written_since_nothing_is_normalised(tmp_path):
-    header, rows = motive_rows()
-    markers = [k for k, name in enumerate(names_row(header)) if name.startswith("Hand:")]
-    for row in rows:
-        for k in markers:
-            if row[k]:
-                row[k] = rows[0][k]
-    done = cli("angles", write_motive(tmp_path / "rest.csv", header, rows), "--out", tmp_path / "angles.csv")
+    done = cli("angles", _at_rest(tmp_path / "rest.csv"), "--out", tmp_path / "angles.csv")
     assert done.returncode == 0, done.stderr
     angles = np.genfromtxt(tmp_path / "angles.csv", delimiter=",", names=True)
     assert np.ptp(angles["index_pip"]) < 1e-9

@@ -118,22 +118,24 @@ def rnea_batch(
     return tau
 
 
-def joint_placements(model: pin.Model, q: np.ndarray) -> np.ndarray:
+def joint_placements(model: pin.Model, q: np.ndarray, joints: list[int] | None = None) -> np.ndarray:
     """Forward kinematics of N postures q (N, nq): each joint's placement in the world frame,
-    (N, njoints, 3, 4) as [rotation | translation]; compiled where handdyn_native is installed
-    (and the model's nq equals its nv), else a loop over Pinocchio's forwardKinematics."""
+    (N, njoints, 3, 4) as [rotation | translation], or only those of ``joints`` (N, len(joints),
+    3, 4); compiled where handdyn_native is installed (and the model's nq equals its nv), else a
+    loop over Pinocchio's forwardKinematics (whose cost is the conversion of each placement to
+    NumPy: ask for the joints needed)."""
     q = np.ascontiguousarray(q, dtype=float)
     native = _native_engine(model) if model.nq == model.nv else None
     if native is not None:
-        return native.joint_placements(q)
+        placements = native.joint_placements(q)
+        return placements if joints is None else placements[:, joints]
+    wanted = range(model.njoints) if joints is None else joints
     data = model.createData()
-    out = np.empty((q.shape[0], model.njoints, 3, 4))
+    out = np.empty((q.shape[0], len(wanted), 4, 4))
     for k, posture in enumerate(q):
         pin.forwardKinematics(model, data, posture)
-        for j, placement in enumerate(data.oMi):
-            out[k, j, :, :3] = placement.rotation
-            out[k, j, :, 3] = placement.translation
-    return out
+        out[k] = [data.oMi[j].homogeneous for j in wanted]
+    return out[:, :, :3]
 
 
 def _force_samples(force, n: int) -> np.ndarray:

@@ -64,9 +64,11 @@ def pinch_torques(hand: Hand, q: np.ndarray, forces: np.ndarray, contact: PinchC
     [N] (N,) at the postures q (N, nq): RNEA with the pinch as external forces is RNEA without
     them plus this, -sum over the two contacts of J_c(q)^T f_c. A point force f at p on a chain of
     revolute joints (origin o_k, axis z_k) loads joint k by (z_k x (p - o_k)) . f, so one forward
-    kinematics per sample and NumPy do what a per-sample RNEA with ``fext`` did, 5-10x faster."""
+    kinematics of all samples (batched, compiled where handdyn_native is) and NumPy do what a
+    per-sample RNEA with ``fext`` did."""
+    from handdyn.dynamics import joint_placements
+
     model = hand.model
-    data = model.createData()
     jt = model.frames[model.getFrameId(contact.thumb_link)].parentJoint
     ji = model.frames[model.getFrameId(contact.index_link)].parentJoint
     chains = [[j for j in model.supports[joint] if j != 0] for joint in (jt, ji)]
@@ -74,19 +76,12 @@ def pinch_torques(hand: Hand, q: np.ndarray, forces: np.ndarray, contact: PinchC
     if any(model.joints[j].shortname() != "JointModelRZ" for j in joints):
         raise InputError("the pinch torques assume joints turning about their z axis (the default hand's)")
     n = q.shape[0]
-    origins = np.empty((n, len(joints), 3))
-    axes = np.empty((n, len(joints), 3))
-    contact_joint = np.empty((n, 2, 4, 4))
-    for k in range(n):
-        pin.forwardKinematics(model, data, q[k])
-        for c, j in enumerate(joints):
-            placement = data.oMi[j]
-            origins[k, c] = placement.translation
-            axes[k, c] = placement.rotation[:, 2]  # the URDF joints turn about their z axis
-        contact_joint[k, 0] = data.oMi[jt].homogeneous
-        contact_joint[k, 1] = data.oMi[ji].homogeneous
-    normal = contact_joint[:, 0, :3, 1]  # the thumb pad's outward normal, in the world
-    points = [contact_joint[:, c, :3, :3] @ point + contact_joint[:, c, :3, 3]
+    placements = joint_placements(model, q, joints + [jt, ji])  # (n, len + 2, 3, 4): [rotation | translation]
+    origins = placements[:, :len(joints), :, 3]
+    axes = placements[:, :len(joints), :, 2]  # the URDF joints turn about their z axis
+    contact_joint = placements[:, len(joints):]
+    normal = contact_joint[:, 0, :, 1]  # the thumb pad's outward normal, in the world
+    points = [contact_joint[:, c, :, :3] @ point + contact_joint[:, c, :, 3]
               for c, point in enumerate((contact.thumb_point, contact.index_point))]
     applied = [-forces[:, None] * normal, forces[:, None] * normal]  # on the thumb pad, on the index
     tau = np.zeros((n, model.nv))

@@ -305,7 +305,8 @@ class DrawnHand:
         joints = np.array([joint for _, joint, _ in nodes], dtype=int)
         local_rotation = np.array([placement.rotation for _, _, placement in nodes]).reshape(-1, 3, 3)
         local_translation = np.array([placement.translation for _, _, placement in nodes]).reshape(-1, 3)
-        world = joint_placements(self.model, q)[:, joints]  # (F, K, 3, 4)
+        used, node_joint = np.unique(joints, return_inverse=True)
+        world = joint_placements(self.model, q, used.tolist())[:, node_joint]  # (F, K, 3, 4)
         rotations = np.einsum("fkij,kjl->kfil", world[..., :3], local_rotation)
         positions = np.einsum("fkij,kj->kfi", world[..., :3], local_translation) + world[..., 3].transpose(1, 0, 2)
         return [path for path, _, _ in nodes], positions, rotations

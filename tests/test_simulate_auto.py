@@ -287,6 +287,7 @@ def test_joint_placements_and_the_viewers_node_poses_equal_pinocchio_per_posture
         model, data = hand.model, hand.model.createData()
         q = rng.uniform(-1, 1, (40, model.nq))
         world = joint_placements(model, q)
+        assert np.array_equal(joint_placements(model, q, [3, 1]), world[:, [3, 1]])
         drawn = HandViewer(hand, frames=True).hands["hand"]
         paths, positions, rotations = drawn.poses(q)
         for k in (0, 13, 39):

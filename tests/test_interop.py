@@ -9,6 +9,7 @@ import pytest
 from conftest import ROOT
 from paper_values import JOINTS
 
+import handdyn
 from handdyn.opensim import OPENSIM_COORDINATES, read_storage, write_storage, write_trc
 from handdyn.recordings import read_recording
 from handdyn.timeseries import TimeSeries
@@ -105,6 +106,14 @@ def test_validate_with_inverse_kinematics_and_opensim_export(tmp_path):
     assert "Inverse kinematics vs the paper" in report and "subject4/methods.png" in report
     ik = np.loadtxt(folder / "angles.csv", delimiter=",", skiprows=1)
     plane = np.loadtxt(folder / "plane_angles.csv", delimiter=",", skiprows=1)
-    # The two methods agree on the flexion angles (both measure them in the finger's plane).
-    assert np.degrees(np.sqrt(np.mean((ik[:, 2:] - plane[:, 2:]) ** 2, axis=0))).max() < 1.0
+    # Both against the generator's own angles. Its markers sit on the model's joint centres, so
+    # the plane projection is near exact; the IK calibrates the hand from 0.3 mm noise (its cost
+    # here, ~1-2 deg; tests/test_calibration.py shows what it buys on a hand unlike the model).
+    from handdyn.pipelines.make_sample_data import FRAME_RATE, SEED, subject_motion, subjects
+
+    hand = handdyn.load_hand()
+    truth = subject_motion(hand, subjects(np.random.default_rng(SEED))[3], np.arange(len(ik)) / FRAME_RATE)
+    flexion = [hand.joint_index(j) for j in ("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip")]
+    rms = lambda angles: np.degrees(np.sqrt(np.mean((angles[:, 2:] - truth[:, flexion]) ** 2, axis=0)))
+    assert rms(plane).max() < 1.0 and rms(ik).max() < 2.5, (rms(plane), rms(ik))
     assert read_storage(folder / "opensim" / "expected.mot").names == tuple(JOINTS)

@@ -382,3 +382,15 @@ def test_millimetres_declared_as_another_unit_are_named_as_such(tmp_path, declar
                        **measurement_options(load_config()))
     size = [f for f in measured.findings if f.startswith("hand size")]
     assert len(size) == 1 and slip in size[0], measured.findings
+
+
+def test_the_ik_finds_a_mirrored_hand_by_its_geometry_and_mirrors_it_back(tmp_path):
+    import handdyn
+    from handdyn.ik import ik_from_recording
+
+    hand = handdyn.load_hand()
+    right = ik_from_recording(hand, SUBJECT)
+    left = ik_from_recording(hand, _mirrored(tmp_path))  # side "auto": the paper's markers carry no side
+    assert np.median(left.rms_error) < 1e-3
+    for joint in ("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"):
+        assert np.degrees(np.abs(left.angles.column(joint) - right.angles.column(joint)).max()) < 0.01, joint

@@ -54,6 +54,7 @@ class Priors:
     length_sd: float = 0.2      # log-ratio: +-20 % per segment
     centre_sd_m: float = 0.01   # joint centres of the palm
     offset_sd_m: float = 0.01   # markers on their segments
+    palm_offset_sd_m: float | None = None  # markers on the palm (None: offset_sd_m)
     rest_sd_rad: float | None = float(np.radians(3.0))
     rest_frames: int = 5
     rest_seconds: float = 0.5
@@ -283,11 +284,14 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
     weights = np.repeat(visible.reshape(k_frames, m, 1), 3, axis=2).reshape(k_frames, -1).astype(float)
     clean_targets = np.where(weights > 0, target_rows, 0.0)
 
+    palm_sd = priors.offset_sd_m if priors.palm_offset_sd_m is None else priors.palm_offset_sd_m
+    offset_sd = np.repeat([priors.offset_sd_m if n in digit_of else palm_sd for n in names], 3)
+
     def residuals(x):
         world = model_points(x).reshape(k_frames, -1)
         data = ((world - clean_targets) * weights / NOISE_M).ravel()
         prior = [(x[:6] - measured_log_ratio) / priors.length_sd, x[6:12] / priors.centre_sd_m,
-                 x[12:n_global] / priors.offset_sd_m]
+                 x[12:n_global] / offset_sd]
         if rest:
             angles = x[n_global:].reshape(k_frames, per_frame)[:rest, 6:]
             prior.append(angles.ravel() / priors.rest_sd_rad)

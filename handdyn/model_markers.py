@@ -55,9 +55,11 @@ def calibration_priors(path: str | Path | None = None):
     defaults = Priors()
     try:
         rest = float(section.get("rest_sd_deg", np.degrees(defaults.rest_sd_rad or 0.0)))
+        palm = section.get("palm_offset_sd_m")
         return Priors(length_sd=float(section.get("length_sd", defaults.length_sd)),
                       centre_sd_m=float(section.get("centre_sd_m", defaults.centre_sd_m)),
                       offset_sd_m=float(section.get("offset_sd_m", defaults.offset_sd_m)),
+                      palm_offset_sd_m=None if palm is None else float(palm),
                       rest_sd_rad=float(np.radians(rest)) if rest > 0 else None)
     except (TypeError, ValueError):
         raise InputError("expected numbers in [calibration]", path=where) from None

@@ -221,5 +221,10 @@ def test_the_ik_method_runs_on_the_skeleton_with_its_protocol_and_side(tmp_path)
     assert (tmp_path / "out" / "take" / "methods.png").is_file()
     ik = np.genfromtxt(tmp_path / "out" / "take" / "angles.csv", delimiter=",", names=True)
     plane = np.genfromtxt(tmp_path / "out" / "take" / "plane_angles.csv", delimiter=",", names=True)
-    # The PIP is a hinge in both the skeleton and the model: the two methods agree there.
-    assert np.degrees(np.sqrt(np.mean((ik["index_pip"] - plane["index_pip"]) ** 2))) < 5.0
+    # The skeleton's points are joint centres, held there by the calibration: its IK angles follow
+    # the skeleton's own (1.1-6.3 deg RMS; with free 2 mm offsets the thumb MCP was 35 deg off and
+    # the DIP 21). The index MCP does not (16 deg): its converter abducts the finger, which the plane
+    # angle counts as flexion and the model's one MCP axis cannot follow.
+    rms = {j: np.degrees(np.sqrt(np.mean((ik[j] - plane[j]) ** 2))) for j in ("thumb_mcp", "thumb_ip", "index_mcp",
+                                                                              "index_pip", "index_dip")}
+    assert max(rms["thumb_mcp"], rms["thumb_ip"], rms["index_pip"], rms["index_dip"]) < 8.0, rms

@@ -15,7 +15,7 @@ import numpy as np
 from handdyn.errors import InputError
 from handdyn.marker_angles import MEASURED_JOINTS, MeasuredAngles, protocol_angles
 from handdyn.markerset import DEFAULT_MAX_GAP, Fill, fill_gaps, rigid_fill
-from handdyn.plausibility import Limits, check, segment_lengths
+from handdyn.plausibility import Limits, check, segment_lengths, smoothing_check
 from handdyn.protocols import FoundMarkers, PointBuilder, Protocol, find_protocol_markers, missing_message
 from handdyn.recordings import Recording
 from handdyn.side import SIDE_OPTIONS, chirality, mirror, side_from_geometry
@@ -148,6 +148,8 @@ def measure(
     if limits is not None:
         findings += check(measured, lengths, protocol, model_lengths or {}, recording.frame_rate, limits)
     smooth = smoothing.apply(raw.time, raw.values, recording.frame_rate)
+    if limits is not None:
+        findings += smoothing_check(raw, smooth, recording.frame_rate, smoothing, limits)
     rms = {name: float(np.sqrt(np.mean((raw.values[:, k] - smooth[:, k]) ** 2))) for k, name in enumerate(raw.names)}
     return Measurement(
         recording=recording, protocol=protocol, raw=raw, angles=TimeSeries(raw.time, smooth, raw.names, "rad"),

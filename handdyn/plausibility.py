@@ -13,7 +13,8 @@ Each check gives one-line findings; a recording with a finding is ``implausible`
   would come out as a full movement made of marker noise;
 - conditioning of every flexion sign reference;
 - hand size against the model (the median ratio of the measured segment lengths to Table 1's);
-- the side the geometry says against the side the labels or ``--side`` say.
+- the side the geometry says against the side the labels or ``--side`` say;
+- after the smoothing, how much of each joint's motion it kept (:func:`smoothing_check`).
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class Limits:
     min_motion_rad: float
     motion_to_noise: float
     motion_window_s: float
+    smoothing_keeps: float
     require_motion: bool = True  # off where nothing is normalised (``handdyn angles``)
 
     @classmethod
@@ -55,6 +57,7 @@ class Limits:
             min_motion_rad=float(np.radians(table.min_motion_deg)),
             motion_to_noise=float(table.motion_to_noise),
             motion_window_s=float(table.motion_window_s),
+            smoothing_keeps=float(table.smoothing_keeps),
         )
 
 
@@ -167,3 +170,26 @@ def check(measured: MeasuredAngles, lengths: dict[str, np.ndarray], protocol, mo
             findings.append(f"hand size {ratio:.4g} x the model's (median over {len(ratios)} segments), outside "
                             f"{lo:g}-{hi:g}: not a hand, or the units are wrong{_units_hint(ratio)}")
     return findings
+
+
+def smoothing_check(raw, smooth: np.ndarray, frame_rate: float, smoothing, limits: Limits) -> list[str]:
+    """A finding where the smoothing kept less than ``limits.smoothing_keeps`` of a joint's motion
+    (the smoothed angle's range over the range of its moving average, for joints that move): the
+    paper's spline, p on a normalised abscissa, smooths a take the harder the longer it is (a
+    1 Hz movement keeps 93 % of its amplitude in a 5 s take at 120 Hz, 6 % in a 30 s one), and
+    the normalisation would stretch what is left onto the model's range."""
+    kept = []
+    for k, joint in enumerate(raw.names):
+        moved = motion(raw.values[:, k], frame_rate, limits.motion_window_s)[0]
+        if moved >= limits.min_motion_rad:
+            kept.append((float(np.ptp(smooth[:, k])) / moved, joint))
+    low = sorted(x for x in kept if x[0] < limits.smoothing_keeps)
+    if not low:
+        return []
+    duration = raw.values.shape[0] / frame_rate
+    why = ("the spline on a normalised abscissa smooths a take the harder the longer it is (this one "
+           f"{duration:.3g} s); --smoothing-hz (e.g. 6) cuts off at a fixed frequency instead"
+           if smoothing.cutoff_hz is None else "the cut-off lies within the movement: raise --smoothing-hz")
+    return [f"the smoothing ({smoothing.describe()}) keeps only part of the motion: "
+            f"{', '.join(f'{j} {100 * f:.0f} %' for f, j in low)} (at least {100 * limits.smoothing_keeps:.0f} % "
+            f"expected): {why}"]

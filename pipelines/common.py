@@ -155,6 +155,30 @@ def run_dynamics(hand: Hand, expected: TimeSeries, dynamics: Dynamics, v0: np.nd
     return DynamicsRun(expected, torques, simulation, compare(expected, simulation.q, limits), seconds)
 
 
+def check_not_diverged(run: DynamicsRun, hand: Hand) -> None:
+    """Raise SimulationError where the simulation strays from the expected motion by more than a
+    joint's whole range of motion: no posture of that joint is then compared with its like (an
+    open-loop simulation of fast, long motions grows its errors until the chain tumbles), and the
+    metrics of such a run would be reported as if they meant something."""
+    from handdyn.errors import SimulationError
+
+    lower, upper = hand.limits
+    expected, obtained = run.expected.values, run.simulation.q.values
+    gap = np.abs(obtained - expected)
+    span = np.where(np.isfinite(upper - lower), upper - lower, 2 * np.pi)
+    over = gap.max(axis=0) / span
+    worst = int(np.argmax(over))
+    if over[worst] <= 1.0:
+        return
+    k = int(np.argmax(gap[:, worst]))
+    r_min = min((m.r for m in run.metrics if np.isfinite(m.r)), default=float("nan"))
+    raise SimulationError(
+        f"the simulation left the expected motion: {hand.joint_names[worst]} is {gap[k, worst]:.3g} rad from it at "
+        f"t = {run.expected.time[k]:.3f} s, more than the joint's whole range ({span[worst]:.3g} rad; r min "
+        f"{r_min:.2f}): the open-loop simulation of these torques is unstable here, so nothing can be compared "
+        "(the torques themselves: handdyn angles, then handdyn torques)")
+
+
 def write_dynamics_files(run: DynamicsRun, out: Path) -> list[Path]:
     """expected.csv, torques.csv, simulated.csv and metrics.csv (design §3), each atomically."""
     out.mkdir(parents=True, exist_ok=True)

@@ -91,6 +91,7 @@ class Plausibility:
     min_motion_deg: float
     motion_to_noise: float
     motion_window_s: float
+    smoothing_keeps: float
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from handdyn.marker_angles import MARKER_TMC_COLUMN, MEASURED_JOINTS, for_file
 from handdyn.markerset import DEFAULT_MAX_GAP
 from handdyn.measure import Measurement, Smoothing, measure
 from handdyn.muscles import INDEX_MUSCLES, THUMB_MUSCLES, MuscleSolution
-from handdyn.pipelines.common import DynamicsRun, run_dynamics, write_dynamics_files
+from handdyn.pipelines.common import DynamicsRun, check_not_diverged, run_dynamics, write_dynamics_files
 from handdyn.pipelines.config import ValidationConfig, ValidationDynamics, load_validation_config
 from handdyn.plausibility import Limits
 from handdyn.plots import save_joints_figure
@@ -266,7 +266,9 @@ def scaled_run(recording: Recording, mapping: dict | None, angles: TimeSeries, d
     urdf, ratios = subject_urdf(recording, mapping)
     subject = hand_from_urdf(urdf, f"{recording.path.name}: the subject's scaled model")
     raw = raw_expected(subject, angles)
-    return ScaledRun(urdf, ratios, run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics)))
+    run = run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics))
+    check_not_diverged(run, subject)
+    return ScaledRun(urdf, ratios, run)
 
 
 def muscle_run(run: DynamicsRun) -> MuscleSolution:
@@ -298,6 +300,7 @@ def validate_recording(hand: Hand, path: Path, config: ValidationConfig, mapping
                 angles = ik.angles
             expected = expected_from_angles(hand, angles, processing.from_posture, processing.to_posture)
             run = run_dynamics(hand, expected, dynamics, v0=initial_velocity(expected, dynamics))
+            check_not_diverged(run, hand)
             result.take_run(run)
             if processing.scaled:
                 result.take_scaled(scaled_run(recording, mapping, angles, dynamics))

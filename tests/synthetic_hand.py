@@ -70,6 +70,11 @@ def range_of_motion_angles(time: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
+def repeated_pinch_angles(time: np.ndarray, rate_hz: float = 1.0) -> dict[str, np.ndarray]:
+    """Pinch after pinch, ``rate_hz`` a second, each joint from 0 to its pinch angle and back."""
+    return {joint: np.radians(degrees) * np.sin(np.pi * rate_hz * time) ** 2 for joint, degrees in PINCH_DEG.items()}
+
+
 def _lab_pose(time):
     angle = np.radians(15.0) * np.sin(2 * np.pi * 0.2 * time)
     axis = _unit([0.3, 0.5, 0.8])
@@ -81,31 +86,33 @@ def _lab_pose(time):
     return rotation, translation
 
 
-def markers(seed: int = 7, noise: float = 3e-4, gaps: bool = True, mirror: bool = False, trial: str = "pinch"):
+def markers(seed: int = 7, noise: float = 3e-4, gaps: bool = True, mirror: bool = False, trial: str = "pinch",
+            frames: int = FRAMES):
     """(time [s], marker name -> (N, 3) lab positions [m], true angles [rad]) of the ``pinch``
-    take or the ``range_of_motion`` calibration trial of the same hand."""
+    take, the ``range_of_motion`` calibration trial or a ``repeated`` pinch of the same hand."""
     rng = np.random.default_rng(seed)
-    time = np.arange(FRAMES) / RATE
-    angles = truth_angles(time) if trial == "pinch" else range_of_motion_angles(time)
+    time = np.arange(frames) / RATE
+    trials = {"pinch": truth_angles, "range_of_motion": range_of_motion_angles, "repeated": repeated_pinch_angles}
+    angles = trials[trial](time)
     palm = {}
     for name, (digit, link, along, dorsal) in DIGIT_MARKERS.items():
         d = DIGITS[digit]
         q = np.column_stack([angles[j] for j in d["joints"]])
         theta = np.cumsum(q, axis=1)
-        origin = np.zeros((FRAMES, 2))
+        origin = np.zeros((frames, 2))
         for k in range(link):
             origin += d["lengths"][k] * np.column_stack([np.cos(theta[:, k]), np.sin(theta[:, k])])
         a = d["lengths"][link] if along is None else along
         c, s = np.cos(theta[:, link]), np.sin(theta[:, link])
         # Dorsal is -y of the link frame (y points to the flexion side, palmar).
         local = origin + np.column_stack([c * a + s * dorsal, s * a - c * dorsal])
-        palm[name] = d["centre"] + np.column_stack([local, np.zeros(FRAMES)]) @ d["frame"].T
+        palm[name] = d["centre"] + np.column_stack([local, np.zeros(frames)]) @ d["frame"].T
     for name, position in PALM_MARKERS.items():
-        palm[name] = np.tile(position, (FRAMES, 1))
+        palm[name] = np.tile(position, (frames, 1))
     rotation, translation = _lab_pose(time)
     lab = {}
     for name, p in palm.items():
-        xyz = np.einsum("kij,kj->ki", rotation, p) + translation + noise * rng.standard_normal((FRAMES, 3))
+        xyz = np.einsum("kij,kj->ki", rotation, p) + translation + noise * rng.standard_normal((frames, 3))
         if mirror:
             xyz = xyz * np.array([-1.0, 1.0, 1.0])
         lab[name] = xyz

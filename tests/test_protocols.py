@@ -394,3 +394,51 @@ def test_the_ik_finds_a_mirrored_hand_by_its_geometry_and_mirrors_it_back(tmp_pa
     assert np.median(left.rms_error) < 1e-3
     for joint in ("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"):
         assert np.degrees(np.abs(left.angles.column(joint) - right.angles.column(joint)).max()) < 0.01, joint
+
+
+@pytest.mark.slow
+def test_a_long_take_of_fast_pinches_is_not_smoothed_flat_nor_simulated_into_a_tumble(tmp_path):
+    """30 s of pinches at 1 Hz from the independent synthetic hand: the paper's spline, p on a
+    normalised abscissa, keeps about a fifth of their range (a 5 s take keeps it whole), which the
+    normalisation would stretch back; a 6 Hz low-pass keeps it, and the open-loop simulation of
+    its torques then tumbles away from the motion. Neither may come out 'ok'."""
+    import synthetic_hand
+
+    from handdyn.opensim import write_trc
+
+    time, take, _ = synthetic_hand.markers(trial="repeated", frames=int(30 * synthetic_hand.RATE))
+    data = tmp_path / "lab"
+    data.mkdir()
+    write_trc(data / "take.trc", time, take, synthetic_hand.RATE)
+    spline = cli("validate", data, "--out", tmp_path / "spline")
+    assert spline.returncode == 2 and "Traceback" not in spline.stderr
+    assert "keeps only part of the motion" in spline.stderr and "--smoothing-hz" in spline.stderr
+    low_pass = cli("validate", data, "--out", tmp_path / "low_pass", "--smoothing-hz", "6")
+    assert low_pass.returncode == 2 and "the simulation left the expected motion" in low_pass.stderr
+    for out in ("spline", "low_pass"):
+        assert ",ok," not in (tmp_path / out / "summary.csv").read_text()
+
+
+def test_a_simulation_further_from_the_motion_than_a_joints_range_is_an_error():
+    from types import SimpleNamespace
+
+    import handdyn
+    from handdyn.errors import SimulationError
+    from handdyn.pipelines.common import check_not_diverged
+    from handdyn.timeseries import TimeSeries
+
+    hand = handdyn.load_hand()
+    lower, upper = hand.limits
+    k = hand.joint_index("index_dip")
+    t = np.linspace(0.0, 1.0, 11)
+    expected = TimeSeries(t, np.zeros((11, hand.nq)), hand.joint_names, "rad")
+    for factor, diverged in ((0.99, False), (1.01, True)):
+        q = np.zeros((11, hand.nq))
+        q[7, k] = factor * (upper[k] - lower[k])
+        run = SimpleNamespace(expected=expected, simulation=SimpleNamespace(q=TimeSeries(t, q, hand.joint_names, "rad")),
+                              metrics=[])
+        if diverged:
+            with pytest.raises(SimulationError, match="index_dip is .* from it at t = 0.700 s"):
+                check_not_diverged(run, hand)
+        else:
+            check_not_diverged(run, hand)

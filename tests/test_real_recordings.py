@@ -205,6 +205,12 @@ def test_validate_runs_the_moving_right_hand_and_refuses_the_left_one_at_rest(tm
     assert len(left.stderr.strip().splitlines()) == 1 and "too little motion" in left.stderr
     summary = (tmp_path / "left" / "summary.csv").read_text()
     assert ",implausible," in summary and ",ok," not in summary
+    # The right hand low-passed at 3 Hz: its torques, simulated open loop, tumble far from the motion
+    # (a joint tens of radians away); that run came back 'ok' with r min 0.2 before the check.
+    tumble = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton", "--side",
+                             "right", "--smoothing-hz", "3", "--out", str(tmp_path / "tumble")],
+                            capture_output=True, text=True, cwd=ROOT)
+    assert tumble.returncode == 2 and "the simulation left the expected motion" in tumble.stderr
 
 
 @pytest.mark.slow

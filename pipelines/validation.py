@@ -22,7 +22,7 @@ import numpy as np
 from handdyn.dynamics import joint_derivatives
 from handdyn.errors import HanddynError, InputError
 from handdyn.files import atomic_output, atomic_write_text, spreadsheet_safe
-from handdyn.hand import Hand, hand_from_urdf
+from handdyn.hand import Hand, hand_from_urdf, load_hand
 from handdyn.ik import ik_from_recording
 from handdyn.marker_angles import MARKER_TMC_COLUMN, MEASURED_JOINTS, for_file
 from handdyn.markerset import DEFAULT_MAX_GAP
@@ -262,8 +262,23 @@ class ScaledRun:
     run: DynamicsRun
 
 
-def scaled_run(recording: Recording, mapping: dict | None, angles: TimeSeries, dynamics) -> ScaledRun:
-    urdf, ratios = subject_urdf(recording, mapping)
+def scaled_run(recording: Recording, mapping: dict | None, angles: TimeSeries, dynamics, processing=None,
+               side: str = "auto") -> ScaledRun:
+    """The subject's own model: scaled by the paper's marker distances (handdyn.scaling), or for
+    another protocol, whose markers those distances do not name, calibrated (handdyn.calibration,
+    as ``handdyn ik``); ratios: each segment's length over the model's."""
+    if processing is None or processing.protocol == "paper":
+        urdf, ratios = subject_urdf(recording, mapping)
+    else:
+        from handdyn.parameters import load_parameters
+
+        fitted = ik_from_recording(load_hand(), recording, mapping, None, smoothing_p=None, calibration=True,
+                                   accept_residual=False, protocol=processing.protocol, side=side)
+        assert fitted.calibration is not None  # calibration=True
+        urdf = fitted.calibration.urdf()
+        params = load_parameters()
+        ratios = {name: length / params.segments[name].length for name, length in fitted.calibration.lengths.items()}
+        ratios["palm"] = fitted.calibration.scale
     subject = hand_from_urdf(urdf, f"{recording.path.name}: the subject's scaled model")
     raw = raw_expected(subject, angles)
     run = run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics))
@@ -303,7 +318,7 @@ def validate_recording(hand: Hand, path: Path, config: ValidationConfig, mapping
             check_not_diverged(run, hand)
             result.take_run(run)
             if processing.scaled:
-                result.take_scaled(scaled_run(recording, mapping, angles, dynamics))
+                result.take_scaled(scaled_run(recording, mapping, angles, dynamics, processing, measurement.side))
             if config.output.muscles:
                 result.take_muscles(muscle_run(run))
     except HanddynError as error:

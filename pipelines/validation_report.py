@@ -161,8 +161,10 @@ def write_folder_report(results: list[RecordingResult], config: ValidationConfig
                                  f"{m.endpoint_difference_percent:.3g}", f"{np.degrees(p.obtained_final_rad):.1f}",
                                  f"{np.degrees(m.obtained_final_rad):.1f}"])
         sections.append(("Normalised to the generic model (the paper) vs the subject's own scaled model", [
-            paragraph("Scaled: each subject's model scaled from the markers (handdyn.scaling; "
-                      "NAME/scaled/subject.urdf), driven by the raw measured angles, no normalisation."),
+            paragraph("Scaled: each subject's model scaled from the distances between the paper's markers "
+                      "(handdyn.scaling), or for another protocol calibrated to its points (handdyn.calibration; "
+                      "its palm column is then the calibration's uniform scale); NAME/scaled/subject.urdf, driven by "
+                      "the raw measured angles, no normalisation."),
             table(["recording", "scale: index proximal", "thumb metacarpal", "palm"], [
                 [r.name] + [f"{r.scale_ratios[k]:.3f}" for k in ("index_proximal", "thumb_metacarpal", "palm")]
                 for r in scaled]),

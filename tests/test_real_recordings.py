@@ -234,3 +234,26 @@ def test_the_ik_method_runs_on_the_skeleton_with_its_protocol_and_side(tmp_path)
     rms = {j: np.degrees(np.sqrt(np.mean((ik[j] - plane[j]) ** 2))) for j in ("thumb_mcp", "thumb_ip", "index_mcp",
                                                                               "index_pip", "index_dip")}
     assert max(rms["thumb_mcp"], rms["thumb_ip"], rms["index_pip"], rms["index_dip"]) < 8.0, rms
+
+
+@pytest.mark.slow
+def test_the_scaled_run_of_a_skeleton_uses_its_calibrated_hand(tmp_path):
+    data = tmp_path / "lab"
+    data.mkdir()
+    (data / "take.c3d").symlink_to(SKELETON)
+    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
+                           "--side", "right", "--scaled", "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr  # it was "marker IDIP not found": the paper's scaling markers
+    import handdyn
+
+    subject = handdyn.hand_from_urdf((tmp_path / "out" / "take" / "scaled" / "subject.urdf").read_text())
+    # The skeleton's index proximal bone, index1 to index2, is 49-56 mm long over the take.
+    recording = read_recording(SKELETON)
+    bone = np.linalg.norm(recording.markers["RightHandIndex2"] - recording.markers["RightHandIndex1"], axis=1)
+    import pinocchio as pin
+
+    data = subject.model.createData()
+    pin.forwardKinematics(subject.model, data, np.zeros(subject.nq))
+    mcp, pip = (data.oMi[subject.model.getJointId(j)].translation for j in ("index_mcp", "index_pip"))
+    assert 0.9 * np.min(bone) < np.linalg.norm(pip - mcp) < 1.1 * np.max(bone)

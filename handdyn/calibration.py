@@ -123,6 +123,20 @@ class Calibration:
     frames: np.ndarray
     evaluations: int
     per_marker_rms_m: dict[str, float] = field(default_factory=dict)
+    rest_motion: tuple[str, float] | None = None  # rest_window_motion of the frames the rest prior held
+    rest_seconds: float = 0.0
+
+    def check_at_rest(self) -> None:
+        """Raise InputError where the rest prior held a hand that moved (REST_MOTION_M): on a take
+        that moves from its first frame the prior pulls the fit toward a pose the hand is not in,
+        and the calibration trades segment lengths and offsets for it (angles 10-36 deg off with a
+        residual under 1 mm, on 1 Hz pinches of the independent synthetic hand)."""
+        if self.rest_motion is None or self.rest_motion[1] <= REST_MOTION_M:
+            return
+        marker, moved = self.rest_motion
+        raise InputError(f"the calibration takes the first {self.rest_seconds:.2g} s as the hand at rest (the paper's "
+                         f"protocol), but {marker} moves {1e3 * moved:.0f} mm against the palm markers then: calibrate on "
+                         "a trial that starts at rest (handdyn ik --calibration FILE), or without (--no-calibration)")
 
     def parameters(self):
         """The subject's parameter table (handdyn.parameters), for handdyn.urdf_builder."""
@@ -159,6 +173,27 @@ class Calibration:
         return "\n".join(lines) + "\n"
 
 
+REST_MOTION_M = 0.006  # a digit marker's distance to the palm markers may vary this much "at rest"
+
+
+def rest_window_motion(marker_set: dict[str, ModelMarker], window: dict[str, np.ndarray]) -> tuple[str, float]:
+    """How far the hand moves in the frames the rest prior takes as still: the digit marker whose
+    distance to the palm markers varies most (the median over the palm markers of each distance's
+    range; 0.3 mm noise gives about 2.4 mm over 0.5 s at 120 Hz), and that range [m]."""
+    palm = [n for n in window if marker_set[n].link == "palm"]
+    worst, moved = "", 0.0
+    for name in (n for n in window if marker_set[n].link != "palm"):
+        spans = []
+        for reference in palm:
+            distance = np.linalg.norm(window[name] - window[reference], axis=1)
+            distance = distance[np.isfinite(distance)]
+            if distance.size >= 2:
+                spans.append(float(np.ptp(distance)))
+        if spans and np.median(spans) > moved:
+            worst, moved = name, float(np.median(spans))
+    return worst, moved
+
+
 def choose_frames(visible: np.ndarray, count: int) -> np.ndarray:
     """Up to ``count`` frames spread over the take, preferring those with every marker visible."""
     seen = visible.sum(axis=1)
@@ -184,9 +219,11 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
     targets_all = np.stack([markers[n] for n in names], axis=1)
     visible_all = np.all(np.isfinite(targets_all), axis=2)
     picked = choose_frames(visible_all, frames)
-    rest = 0
+    rest, rest_motion, rest_seconds = 0, None, 0.0
     if priors.rest_sd_rad is not None:
         window = max(priors.rest_frames, int(priors.rest_seconds * frame_rate))
+        rest_motion = rest_window_motion(marker_set, {n: markers[n][:window] for n in names})
+        rest_seconds = window / frame_rate
         early = choose_frames(visible_all[:window], priors.rest_frames)
         rest = early.size
         picked = np.concatenate([early, picked[~np.isin(picked, early)]])
@@ -327,5 +364,6 @@ def calibrate(hand, marker_set: dict[str, ModelMarker], markers: dict[str, np.nd
     return Calibration(
         scale=scale, lengths=dict(zip(segments, lengths)), centre_shift=shifts, markers=fitted,
         rms_m=float(np.sqrt(np.nanmean(error**2))), worst=worst, worst_rms_m=per_marker[worst],
-        frames=picked, evaluations=int(fit.nfev), per_marker_rms_m=per_marker,
+        frames=picked, evaluations=int(fit.nfev), per_marker_rms_m=per_marker, rest_motion=rest_motion,
+        rest_seconds=rest_seconds,
     )

@@ -448,7 +448,7 @@ def cmd_inspect(args) -> int:
 
 def cmd_ik(args) -> int:
     from handdyn.files import atomic_output, atomic_write_text, check_writable, spreadsheet_safe
-    from handdyn.ik import ik_from_recording
+    from handdyn.ik import MARKER_CUTOFF_HZ, ik_from_recording
     from handdyn.markerset import resolve_mapping
     from handdyn.pipelines.validation import load_config
 
@@ -466,9 +466,12 @@ def cmd_ik(args) -> int:
                        check_writable(out.with_suffix(".markers.toml"), args.force)]
     hand = _load_hand(args)
     mapping = resolve_mapping(args.markers, Path(args.recording).parent)
-    p = None if args.no_smoothing else load_config(args.config).processing.smoothing_p
+    if args.smoothing_hz is not None and not (args.smoothing_hz >= 0 and np.isfinite(args.smoothing_hz)):
+        raise InputError(f"--smoothing-hz {args.smoothing_hz:g}: expected a cut-off >= 0 Hz (0: the paper's spline)")
+    cutoff = None if args.no_smoothing or args.smoothing_hz == 0 else (args.smoothing_hz or MARKER_CUTOFF_HZ)
+    p = None if args.no_smoothing or cutoff is not None else load_config(args.config).processing.smoothing_p
     result = ik_from_recording(
-        hand, args.recording, mapping, args.marker_set, p,
+        hand, args.recording, mapping, args.marker_set, p, smoothing_hz=cutoff,
         calibration=False if args.no_calibration else (args.calibration or True),
         accept_residual=args.accept_residual, protocol=args.protocol, side=args.side or "auto",
         residual_limit_m=1e-3 * (args.residual_mm if args.residual_mm is not None else 10.0),
@@ -852,7 +855,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="per-frame RMS, worst and per-marker residuals (and a plot, ERRORS.png)")
     p.add_argument("--markers", help="marker mapping TOML (default: markers.toml beside the recording)")
     p.add_argument("--marker-set", help="where the markers sit on the model (default: handdyn/data/markers.toml)")
-    p.add_argument("--config", help="validation parameters TOML (its smoothing_p smooths the markers)")
+    p.add_argument("--smoothing-hz", type=float, metavar="HZ",
+                   help="zero-lag Butterworth low-pass of the markers at this cut-off (default 6 Hz); 0: the paper's "
+                        "spline (smoothing_p of --config), which smooths a take the harder the longer it is")
+    p.add_argument("--config", help="validation parameters TOML (its smoothing_p, with --smoothing-hz 0)")
     p.add_argument("--no-smoothing", action="store_true", help="fit the raw markers, frame by frame")
     p.add_argument("--calibration", metavar="TRIAL",
                    help="calibrate the subject's hand on this static or range-of-motion trial (default: on the take)")

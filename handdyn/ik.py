@@ -264,6 +264,27 @@ def smooth_markers(time: np.ndarray, markers: dict[str, np.ndarray], p: float) -
     return out
 
 
+MARKER_CUTOFF_HZ = 6.0  # finger movements lie below 2-3 Hz; skin-marker noise is broadband
+
+
+def lowpass_markers(markers: dict[str, np.ndarray], frame_rate: float, cutoff_hz: float) -> dict[str, np.ndarray]:
+    """Each marker coordinate through a zero-lag Butterworth low-pass at ``cutoff_hz``
+    (handdyn.signals.butterworth_lowpass), run by run over the frames where the marker is
+    visible; missing frames stay missing. Unlike the paper's spline on a normalised abscissa, its
+    strength does not change with the take's length."""
+    from handdyn.recordings import gap_runs
+    from handdyn.signals import butterworth_lowpass
+
+    out = {}
+    for name, xyz in markers.items():
+        smoothed = np.full_like(xyz, np.nan)
+        for start, stop in gap_runs(np.all(np.isfinite(xyz), axis=1)):
+            if stop - start >= 2:
+                smoothed[start:stop] = butterworth_lowpass(xyz[start:stop], frame_rate, cutoff_hz)
+        out[name] = smoothed
+    return out
+
+
 RESIDUAL_LIMIT_M = 0.010     # a frame fits badly above 10 mm RMS ...
 RESIDUAL_FRACTION = 0.05     # ... and a fit fails when more than 5 % of its frames do
 
@@ -333,13 +354,21 @@ def _side_of(protocol, markers: dict) -> str | None:
 
 def ik_from_recording(
     hand: Hand, path, mapping: dict[str, str] | None = None, marker_set: str | Path | None = None,
-    smoothing_p: float | None = 0.998, scale_to_subject: bool = True, calibration: str | Path | bool = False,
+    smoothing_p: float | None = None, scale_to_subject: bool = True, calibration: str | Path | bool = False,
     accept_residual: bool = True, residual_limit_m: float = RESIDUAL_LIMIT_M, residual_fraction: float = RESIDUAL_FRACTION,
-    protocol: str | None = None, side: str = "auto",
+    protocol: str | None = None, side: str = "auto", smoothing_hz: float | None = MARKER_CUTOFF_HZ,
 ) -> IKResult:
     """IK of a recording (``path``: a file, or a :class:`~handdyn.recordings.Recording` already
-    read): the paper's markers found by label, smoothed (unless ``smoothing_p`` is
-    None), missing markers left out frame by frame, on the recording's own time.
+    read): the paper's markers found by label, smoothed, missing markers left out frame by frame,
+    on the recording's own time.
+
+    Smoothing: a zero-lag low-pass of the markers at ``smoothing_hz`` (:func:`lowpass_markers`);
+    with ``smoothing_hz`` None, the paper's spline at ``smoothing_p`` (:func:`smooth_markers`);
+    with both None, the raw markers. Worst-joint RMS from the truth of the independent synthetic
+    hand (tests/synthetic_hand.py), calibrated on its range-of-motion trial: one pinch in 5 s,
+    1.17 deg either way; 1 Hz pinches for 5 s, 1.18 (6 Hz) against 16.9 (the spline, whose
+    strength grows with the take's length and shrinks the markers' arcs); for 20 s, 0.96 against
+    44; the raw markers 2.4.
 
     ``calibration``: fit the subject's own hand first (handdyn.calibration) on the take itself
     (True) or on a separate static or range-of-motion trial (its path), from the raw markers,
@@ -356,14 +385,17 @@ def ik_from_recording(
     from handdyn.recordings import as_recording, read_recording
 
     recording = as_recording(path)
-    if smoothing_p is not None and recording.n_frames < 5:
+    if smoothing_hz is None and smoothing_p is not None and recording.n_frames < 5:
         raise InputError(f"{recording.n_frames} frames: the smoothing spline needs at least 5 (--no-smoothing fits "
                          "the frames as they are)", path=str(recording.path))
     if protocol not in (None, "paper") and marker_set is None:
         marker_set = packaged_marker_set(protocol)
     solver, raw = _found(hand, recording, mapping, marker_set, protocol if protocol != "paper" else None, side)
     time = recording.time
-    markers = smooth_markers(time, raw, smoothing_p) if smoothing_p is not None else raw
+    if smoothing_hz is not None:
+        markers = lowpass_markers(raw, recording.frame_rate, smoothing_hz)
+    else:
+        markers = smooth_markers(time, raw, smoothing_p) if smoothing_p is not None else raw
     if not calibration:
         scale = solver.subject_scale(markers) if scale_to_subject else 1.0
         result = replace(solver.solve(markers, time, scale), solver=solver, fitted_markers=markers)
@@ -383,6 +415,10 @@ def ik_from_recording(
         raise InputError(f"the calibration does not fit: RMS marker residual {1e3 * subject.rms_m:.1f} mm over "
                          f"{subject.frames.size} frames, worst marker {subject.worst} ({1e3 * subject.worst_rms_m:.1f} mm); "
                          "are these the hand's markers? (--accept-residual to go on)", path=str(trial.path))
+    try:
+        subject.check_at_rest()
+    except InputError as error:
+        raise InputError(str(error), path=str(trial.path)) from None
     from handdyn.urdf_builder import TMC_FLEXION
 
     fitted = MarkerIK(hand, subject.markers, urdf_text=subject.urdf(2 if TMC_FLEXION in hand.joint_names else 1))

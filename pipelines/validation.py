@@ -241,7 +241,7 @@ def ik_angles(hand: Hand, recording: Recording, mapping: dict | None, processing
     """Raw markers -> IK on the subject's calibrated hand (handdyn.calibration, as ``handdyn ik``)
     -> the paper's smoothing spline, as the plane method does. The recording's protocol and the
     side its measurement found; a fit above 10 mm RMS is an error."""
-    ik = ik_from_recording(hand, recording, mapping, None, smoothing_p=None, calibration=True, accept_residual=False,
+    ik = ik_from_recording(hand, recording, mapping, None, smoothing_hz=None, calibration=True, accept_residual=False,
                            protocol=processing.protocol, side=side)
     time = ik.angles.time
     smooth = SmoothingSpline(time, ik.angles.select(MEASURED_JOINTS), processing.smoothing_p,
@@ -272,7 +272,7 @@ def scaled_run(recording: Recording, mapping: dict | None, angles: TimeSeries, d
     else:
         from handdyn.parameters import load_parameters
 
-        fitted = ik_from_recording(load_hand(), recording, mapping, None, smoothing_p=None, calibration=True,
+        fitted = ik_from_recording(load_hand(), recording, mapping, None, smoothing_hz=None, calibration=True,
                                    accept_residual=False, protocol=processing.protocol, side=side)
         assert fitted.calibration is not None  # calibration=True
         urdf = fitted.calibration.urdf()

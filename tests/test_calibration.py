@@ -106,3 +106,28 @@ def test_validate_by_ik_recovers_an_independent_hand_that_the_plane_projection_m
     for joint in ("thumb_mcp", "thumb_ip", "index_mcp", "index_pip", "index_dip"):
         assert rms(ik, joint) < 2.0, (joint, rms(ik, joint))
     assert rms(plane, "thumb_mcp") > 10.0
+
+
+@pytest.mark.slow
+def test_pinches_at_1_hz_need_a_trial_at_rest_and_keep_their_range_through_the_marker_low_pass(tmp_path):
+    """5 s of 1 Hz pinches of the independent synthetic hand. Calibrated on the take itself, the
+    rest prior would hold its moving first 0.5 s still: refused, naming the marker that moves. On
+    the range-of-motion trial, the default 6 Hz low-pass of the markers gives every angle within
+    2 degrees RMS of the truth; the paper's spline (--smoothing-hz 0) shrank the markers' arcs and
+    was 17 degrees off at the index DIP."""
+    from handdyn.opensim import write_trc
+
+    time, take, truth = synthetic_hand.markers(trial="repeated")
+    rom_time, rom, _ = synthetic_hand.markers(seed=11, trial="range_of_motion")
+    write_trc(tmp_path / "take.trc", time, take, synthetic_hand.RATE)
+    write_trc(tmp_path / "rom.trc", rom_time, rom, synthetic_hand.RATE)
+    own = _cli("ik", tmp_path / "take.trc", "--out", tmp_path / "own.csv")
+    assert own.returncode == 2 and "as the hand at rest" in own.stderr and "take.trc" in own.stderr
+    assert not (tmp_path / "own.csv").exists()
+    for cutoff, bound in (("6", 2.0), ("0", None)):
+        done = _cli("ik", tmp_path / "take.trc", "--out", tmp_path / f"q{cutoff}.csv", "--calibration", tmp_path / "rom.trc",
+                    "--smoothing-hz", cutoff, "--accept-residual")
+        assert done.returncode == 0, done.stderr
+        angles = np.genfromtxt(tmp_path / f"q{cutoff}.csv", delimiter=",", names=True)
+        worst = max(np.degrees(np.sqrt(np.mean((angles[j] - truth[j]) ** 2))) for j in FLEXION)
+        assert worst < 2.0 if bound else worst > 10.0, (cutoff, worst)

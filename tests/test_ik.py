@@ -71,12 +71,15 @@ def test_with_noise_and_gaps_every_angle_within_half_a_degree(hand, tmp_path):
     for name, start in (("IDIP", 200), ("TIP", 340), ("IE", 90), ("TMCV", 450)):
         noisy[name][start:start + 6] = np.nan
     write_motive(tmp_path / "take.csv", noisy, t.size)
-    result = ik_from_recording(hand, tmp_path / "take.csv")
-    for k, joint in enumerate(OBSERVED):
-        rms = math.degrees(np.sqrt(np.mean((result.angles.column(joint) - q[:, k]) ** 2)))
-        assert rms < 0.5, (joint, rms)
-    assert np.median(result.rms_error) < 0.3e-3  # the smoothed markers fit within the noise level
-    assert result.scale == pytest.approx(1.0, abs=2e-3)
+    # The paper's spline: on this slow 5 s take (one 2.5 s movement) it removes more noise than
+    # the default 6 Hz low-pass, which keeps 1 Hz pinches the spline flattens (test_protocols.py).
+    for smoothing, bound in ((dict(smoothing_p=0.998, smoothing_hz=None), 0.5), ({}, 1.0)):
+        result = ik_from_recording(hand, tmp_path / "take.csv", **smoothing)
+        for k, joint in enumerate(OBSERVED):
+            rms = math.degrees(np.sqrt(np.mean((result.angles.column(joint) - q[:, k]) ** 2)))
+            assert rms < bound, (smoothing, joint, rms)
+        assert np.median(result.rms_error) < 0.3e-3  # the smoothed markers fit within the noise level
+        assert result.scale == pytest.approx(1.0, abs=2e-3)
 
 
 def test_handdyn_ik_writes_angles_and_errors(tmp_path):

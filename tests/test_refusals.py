@@ -68,9 +68,12 @@ CASES = {
     "too few frames to smooth the angles": (["angles", "{f}/three_frames.csv", "--out", "{f}/o.csv"],
                                             "three_frames.csv: 3 frames: the smoothing and the derivatives of the "
                                             "angles need at least 6"),
-    "too few frames to smooth the markers": (["ik", "{f}/three_frames.csv", "--out", "{f}/o.csv"],
-                                             "three_frames.csv: 3 frames: the smoothing spline needs at least 5 "
-                                             "(--no-smoothing"),
+    "too few frames for the spline of the markers": (["ik", "{f}/three_frames.csv", "--out", "{f}/o.csv",
+                                                      "--smoothing-hz", "0"],
+                                                     "three_frames.csv: 3 frames: the smoothing spline needs at "
+                                                     "least 5 (--no-smoothing"),
+    "a negative marker cut-off": (["ik", "{f}/three_frames.csv", "--out", "{f}/o.csv", "--smoothing-hz", "-1"],
+                                  "--smoothing-hz -1: expected a cut-off >= 0 Hz"),
     "urdfdom's messages folded into the line": (["--urdf", "{f}/bad.urdf", "info"],
                                                 "not a URDF Pinocchio can load (Joint [j] is of type REVOLUTE but it "
                                                 "does not specify limits)"),

@@ -189,38 +189,36 @@ def test_gait_markers_mapped_onto_the_hand_are_implausible(tmp_path):
     assert not (tmp_path / "out" / "gait").exists()
 
 
-def test_validate_runs_the_moving_right_hand_and_refuses_the_left_one_at_rest(tmp_path):
+def _validate_skeleton(tmp_path, out: str, *options):
+    """``handdyn validate`` of a folder holding the skeleton take, with its protocol, into ``out``."""
     data = tmp_path / "lab"
-    data.mkdir()
-    (data / "take.c3d").symlink_to(SKELETON)
-    right = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
-                            "--side", "right", "--out", str(tmp_path / "right")], capture_output=True, text=True, cwd=ROOT)
+    if not data.exists():
+        data.mkdir()
+        (data / "take.c3d").symlink_to(SKELETON)
+    return subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton", *options,
+                           "--out", str(tmp_path / out)], capture_output=True, text=True, cwd=ROOT)
+
+
+def test_validate_runs_the_moving_right_hand_and_refuses_the_left_one_at_rest(tmp_path):
+    right = _validate_skeleton(tmp_path, "right", "--side", "right")
     assert right.returncode == 0, right.stderr
     # The converter animated the right hand only: every left-hand angle is the same in all 412 frames.
     left_angles = measure(read_recording(SKELETON), load_protocol("skeleton"), side="left").raw
     assert np.ptp(left_angles.values, axis=0).max() < 1e-9
-    left = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
-                           "--side", "left", "--out", str(tmp_path / "left")], capture_output=True, text=True, cwd=ROOT)
+    left = _validate_skeleton(tmp_path, "left", "--side", "left")
     assert left.returncode == 2 and "Traceback" not in left.stderr
     assert len(left.stderr.strip().splitlines()) == 1 and "too little motion" in left.stderr
     summary = (tmp_path / "left" / "summary.csv").read_text()
     assert ",implausible," in summary and ",ok," not in summary
     # The right hand low-passed at 3 Hz: its torques, simulated open loop, tumble far from the motion
     # (a joint tens of radians away); that run came back 'ok' with r min 0.2 before the check.
-    tumble = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton", "--side",
-                             "right", "--smoothing-hz", "3", "--out", str(tmp_path / "tumble")],
-                            capture_output=True, text=True, cwd=ROOT)
+    tumble = _validate_skeleton(tmp_path, "tumble", "--side", "right", "--smoothing-hz", "3")
     assert tumble.returncode == 2 and "the simulation left the expected motion" in tumble.stderr
 
 
 @pytest.mark.slow
 def test_the_ik_method_runs_on_the_skeleton_with_its_protocol_and_side(tmp_path):
-    data = tmp_path / "lab"
-    data.mkdir()
-    (data / "take.c3d").symlink_to(SKELETON)
-    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
-                           "--side", "right", "--method", "ik", "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, cwd=ROOT)
+    done = _validate_skeleton(tmp_path, "out", "--side", "right", "--method", "ik")
     assert done.returncode == 0, done.stderr
     summary = (tmp_path / "out" / "summary.csv").read_text()
     assert ",right,index_pip," in summary and ",ok," in summary
@@ -238,12 +236,7 @@ def test_the_ik_method_runs_on_the_skeleton_with_its_protocol_and_side(tmp_path)
 
 @pytest.mark.slow
 def test_the_scaled_run_of_a_skeleton_uses_its_calibrated_hand(tmp_path):
-    data = tmp_path / "lab"
-    data.mkdir()
-    (data / "take.c3d").symlink_to(SKELETON)
-    done = subprocess.run([sys.executable, "-m", "handdyn", "validate", str(data), "--protocol", "skeleton",
-                           "--side", "right", "--scaled", "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, cwd=ROOT)
+    done = _validate_skeleton(tmp_path, "out", "--side", "right", "--scaled")
     assert done.returncode == 0, done.stderr  # it was "marker IDIP not found": the paper's scaling markers
     import handdyn
 

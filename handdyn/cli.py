@@ -466,6 +466,8 @@ def cmd_ik(args) -> int:
                        check_writable(out.with_suffix(".markers.toml"), args.force)]
     hand = _load_hand(args)
     mapping = resolve_mapping(args.markers, Path(args.recording).parent)
+    if args.no_smoothing and args.smoothing_hz is not None:
+        raise InputError("--no-smoothing fits the raw markers and --smoothing-hz smooths them: give one of them")
     if args.smoothing_hz is not None and not (args.smoothing_hz >= 0 and np.isfinite(args.smoothing_hz)):
         raise InputError(f"--smoothing-hz {args.smoothing_hz:g}: expected a cut-off >= 0 Hz (0: the paper's spline)")
     cutoff = None if args.no_smoothing or args.smoothing_hz == 0 else (args.smoothing_hz or MARKER_CUTOFF_HZ)

@@ -72,6 +72,8 @@ CASES = {
                                                       "--smoothing-hz", "0"],
                                                      "three_frames.csv: 3 frames: the smoothing spline needs at "
                                                      "least 5 (--no-smoothing"),
+    "smoothing and no smoothing": (["ik", "{f}/three_frames.csv", "--out", "{f}/o.csv", "--smoothing-hz", "4",
+                                    "--no-smoothing"], "--no-smoothing fits the raw markers and --smoothing-hz"),
     "a negative marker cut-off": (["ik", "{f}/three_frames.csv", "--out", "{f}/o.csv", "--smoothing-hz", "-1"],
                                   "--smoothing-hz -1: expected a cut-off >= 0 Hz"),
     "urdfdom's messages folded into the line": (["--urdf", "{f}/bad.urdf", "info"],

@@ -138,12 +138,19 @@ class Calibration:
                          f"protocol), but {marker} moves {1e3 * moved:.0f} mm against the palm markers then: calibrate on "
                          "a trial that starts at rest (handdyn ik --calibration FILE), or without (--no-calibration)")
 
+    def ratios(self) -> dict[str, float]:
+        """Each observed segment's length over the generic model's (Table 1)."""
+        from handdyn.parameters import load_parameters
+
+        params = load_parameters()
+        return {name: length / params.segments[name].length for name, length in self.lengths.items()}
+
     def parameters(self):
         """The subject's parameter table (handdyn.parameters), for handdyn.urdf_builder."""
         from handdyn.parameters import FINGERS, load_parameters
 
         params = load_parameters()
-        ratios = {name: length / params.segments[name].length for name, length in self.lengths.items()}
+        ratios = self.ratios()
         for finger in FINGERS[1:]:  # the unobserved fingers take the index's proportions
             for level in ("proximal", "middle", "distal"):
                 ratios[f"{finger}_{level}"] = ratios[f"index_{level}"]

@@ -224,15 +224,14 @@ def cohort_torques_pixels(torques: dict[str, TimeSeries], joints: tuple[str, ...
     from matplotlib.lines import Line2D
 
     colours = {name: f"C{k % 10}" for k, name in enumerate(torques)}
-    rows = []
+    drawn = []
     for first in range(0, len(joints), COHORT_COLUMNS):
         row = tuple(joints[first:first + COHORT_COLUMNS])
         data = {name: (series.time - series.time[0],
                        np.column_stack([series.column(j) if j in series.names else np.full(len(series), np.nan)
                                         for j in row]))
                 for name, series in torques.items()}
-        rows.append((data, row, colours))
-    drawn = [_cohort_row(*row) for row in rows]
+        drawn.append(_cohort_row(data, row, colours))
     header = Figure(figsize=(12, 0.45), dpi=JOINTS_FIGURE_DPI)
     header.text(0.5, 0.5, title, ha="center", va="center", fontsize="large")
     footer = Figure(figsize=(12, 0.35), dpi=JOINTS_FIGURE_DPI)

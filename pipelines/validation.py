@@ -262,23 +262,19 @@ class ScaledRun:
     run: DynamicsRun
 
 
-def scaled_run(recording: Recording, mapping: dict | None, angles: TimeSeries, dynamics, processing=None,
-               side: str = "auto") -> ScaledRun:
+def scaled_run(recording: Recording, mapping: dict | None, angles: TimeSeries, dynamics, processing,
+               side: str) -> ScaledRun:
     """The subject's own model: scaled by the paper's marker distances (handdyn.scaling), or for
     another protocol, whose markers those distances do not name, calibrated (handdyn.calibration,
     as ``handdyn ik``); ratios: each segment's length over the model's."""
-    if processing is None or processing.protocol == "paper":
+    if processing.protocol == "paper":
         urdf, ratios = subject_urdf(recording, mapping)
     else:
-        from handdyn.parameters import load_parameters
-
         fitted = ik_from_recording(load_hand(), recording, mapping, None, smoothing_hz=None, calibration=True,
                                    accept_residual=False, protocol=processing.protocol, side=side)
         assert fitted.calibration is not None  # calibration=True
         urdf = fitted.calibration.urdf()
-        params = load_parameters()
-        ratios = {name: length / params.segments[name].length for name, length in fitted.calibration.lengths.items()}
-        ratios["palm"] = fitted.calibration.scale
+        ratios = {**fitted.calibration.ratios(), "palm": fitted.calibration.scale}
     subject = hand_from_urdf(urdf, f"{recording.path.name}: the subject's scaled model")
     raw = raw_expected(subject, angles)
     run = run_dynamics(subject, raw, dynamics, v0=initial_velocity(raw, dynamics))
